@@ -1,0 +1,86 @@
+//! The crate's one error type. Every variant names what was wrong, so that the CLI can print it as a
+//! single line and exit non-zero.
+
+use std::path::PathBuf;
+
+/// Everything that can go wrong in grasptune, from reading a file to validating a parameter.
+#[derive(Debug, thiserror::Error)]
+pub enum Error {
+    /// A file could not be opened, read or written.
+    #[error("{path}: {source}")]
+    Io {
+        /// The file concerned.
+        path: PathBuf,
+        /// What the operating system said.
+        source: std::io::Error,
+    },
+    /// A file was read but its content is not what its format requires.
+    #[error("{path}: {reason}")]
+    Format {
+        /// The file concerned.
+        path: PathBuf,
+        /// What is wrong with it, in a few words.
+        reason: String,
+    },
+    /// An image announces more pixels than the configured limit; refused before decoding.
+    #[error("{path}: image of {width}x{height} pixels exceeds the limit of {limit} pixels")]
+    TooLarge {
+        /// The file concerned.
+        path: PathBuf,
+        /// Width announced by the header.
+        width: u64,
+        /// Height announced by the header.
+        height: u64,
+        /// The pixel limit in force.
+        limit: u64,
+    },
+    /// Two things that must have the same size do not (image vs intrinsics, mask vs depth, ...).
+    #[error("size mismatch: {what}: expected {expected}, got {got}")]
+    SizeMismatch {
+        /// What was compared.
+        what: String,
+        /// The size that was required, as "WxH".
+        expected: String,
+        /// The size that was found.
+        got: String,
+    },
+    /// A parameter (config key, CLI flag) has a value outside its valid range.
+    #[error("parameter `{name}`: {reason}")]
+    InvalidParameter {
+        /// The parameter's name as the user wrote it (e.g. `two_finger.finger_width`).
+        name: String,
+        /// Why the value is refused.
+        reason: String,
+    },
+    /// A configuration file could not be parsed or has unknown keys.
+    #[error("{path}: {reason}")]
+    Config {
+        /// The config file.
+        path: PathBuf,
+        /// The parser's message, naming the key.
+        reason: String,
+    },
+    /// The input is well-formed but unusable for the request (e.g. no intrinsics given).
+    #[error("{0}")]
+    Usage(String),
+}
+
+/// Shorthand used throughout the crate.
+pub type Result<T, E = Error> = std::result::Result<T, E>;
+
+impl Error {
+    /// An [`Error::Io`] for `path`.
+    pub fn io(path: impl Into<PathBuf>, source: std::io::Error) -> Self {
+        Error::Io { path: path.into(), source }
+    }
+
+    /// An [`Error::Format`] for `path`.
+    pub fn format(path: impl Into<PathBuf>, reason: impl Into<String>) -> Self {
+        Error::Format { path: path.into(), reason: reason.into() }
+    }
+
+    /// An [`Error::InvalidParameter`].
+    pub fn param(name: impl Into<String>, reason: impl Into<String>) -> Self {
+        Error::InvalidParameter { name: name.into(), reason: reason.into() }
+    }
+}

@@ -1,0 +1,77 @@
+//! The grasps the estimators return: the JSON fields of the contract (DESIGN.md section 3).
+
+use serde::{Deserialize, Serialize};
+
+/// A two-finger grasp. Field names and units are the output contract.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct TwoFingerGrasp {
+    /// 1 = best.
+    pub rank: usize,
+    /// Column of the grasp centre in the original image (pixels).
+    pub u: f64,
+    /// Row of the grasp centre in the original image (pixels).
+    pub v: f64,
+    /// Grasp centre in the camera frame (metres): midway between the fingers, at the depth where the
+    /// finger tips close (the convex portion's bottom limit).
+    pub position: [f64; 3],
+    /// Overall score (higher is better).
+    pub score: f64,
+    /// Direction of the closing line in the image plane, from +u toward +v, radians in [0, pi).
+    pub angle: f64,
+    /// Hand opening to use (metres), one of the hand's widths.
+    pub opening_width: f64,
+    /// Height of the convex portion the fingers grip (metres).
+    pub convex_height: f64,
+    /// Straightness and parallelism of the contact edges over the finger width, in [0, 1].
+    pub linearity: f64,
+    /// Distance between the two contact edges (metres), i.e. the object's width at the grip.
+    #[serde(default)]
+    pub object_width: f64,
+    /// Depth of the top of the gripped portion (metres, camera z).
+    #[serde(default)]
+    pub z_top: f64,
+    /// The score's normalised parts, each in [0, 1]: proximity, convex height, linearity.
+    #[serde(default)]
+    pub score_parts: ScoreParts,
+}
+
+/// The normalised parts that make a two-finger grasp's score.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct ScoreParts {
+    /// Nearness to the camera, normalised over the frame's candidates.
+    pub proximity: f64,
+    /// Convex height, normalised.
+    pub height: f64,
+    /// Linearity, in [0, 1].
+    pub linearity: f64,
+}
+
+/// A suction grasp. Field names and units are the output contract.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct SuctionGrasp {
+    /// 1 = best.
+    pub rank: usize,
+    /// Column of the contact point (pixels).
+    pub u: f64,
+    /// Row of the contact point (pixels).
+    pub v: f64,
+    /// Contact point in the camera frame (metres).
+    pub position: [f64; 3],
+    /// Grade score (#A - #C over the metrics; higher is better).
+    pub score: f64,
+    /// Unit vector along which the tool moves into the surface (camera frame).
+    pub approach: [f64; 3],
+    /// Label of the flat region the grasp lies on.
+    pub region: u32,
+    /// Area of that region (square metres).
+    pub area: f64,
+    /// Distance from the contact to the region's centroid (metres).
+    #[serde(default)]
+    pub centroid_distance: f64,
+    /// Normal variance at the contact (1 - |mean n|^2, dimensionless).
+    #[serde(default)]
+    pub normal_variance: f64,
+    /// Angle between the approach and the camera axis (radians).
+    #[serde(default)]
+    pub approach_angle: f64,
+}

@@ -1,0 +1,1 @@
+//! Bin-clearing episodes (in progress).

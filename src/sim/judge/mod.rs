@@ -1,0 +1,1 @@
+//! The grasp judge (in progress).
