@@ -6,6 +6,7 @@
 use parry3d::math::{Pose, Rotation, Vector};
 use parry3d::shape::SharedShape;
 
+use super::kind::ObjectKind;
 use crate::depth::Intrinsics;
 
 /// Instance id of the static environment (floor, bin walls): never an object to grasp.
@@ -20,6 +21,22 @@ pub struct Body {
     pub shape: SharedShape,
     /// Body-to-world pose.
     pub pose: Pose,
+    /// Physical properties of a graspable object; `None` for the environment and for test props
+    /// where the judge may assume defaults.
+    pub props: Option<ObjectProps>,
+}
+
+/// What the grasp judge needs to know about an object beyond its geometry.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ObjectProps {
+    /// Which of the paper's object types this is.
+    pub kind: ObjectKind,
+    /// Mass in kilograms.
+    pub mass: f32,
+    /// Centre of mass in the body frame (metres).
+    pub local_com: Vector,
+    /// Coulomb friction coefficient against the fingers.
+    pub friction: f32,
 }
 
 /// A pinhole camera placed in the world.
@@ -76,7 +93,7 @@ impl Scene {
 
     /// Adds a body and returns `self` for chaining.
     pub fn with(mut self, id: u32, shape: SharedShape, pose: Pose) -> Scene {
-        self.bodies.push(Body { id, shape, pose });
+        self.bodies.push(Body { id, shape, pose, props: None });
         self
     }
 
