@@ -151,10 +151,7 @@ pub enum TunerError {
 
 impl TunerError {
     pub(crate) fn io(path: &std::path::Path, source: std::io::Error) -> Self {
-        TunerError::Io {
-            path: path.display().to_string(),
-            source,
-        }
+        TunerError::Io { path: path.display().to_string(), source }
     }
 }
 

@@ -132,10 +132,7 @@ impl Params {
         match self.lookup(name)? {
             ParamValue::Float(v) => Ok(*v),
             ParamValue::Int(v) => Ok(*v as f64),
-            ParamValue::Cat(_) => Err(TunerError::WrongType {
-                name: name.to_string(),
-                expected: "a number",
-            }),
+            ParamValue::Cat(_) => Err(TunerError::WrongType { name: name.to_string(), expected: "a number" }),
         }
     }
 
@@ -143,10 +140,7 @@ impl Params {
     pub fn get_i64(&self, name: &str) -> Result<i64> {
         match self.lookup(name)? {
             ParamValue::Int(v) => Ok(*v),
-            _ => Err(TunerError::WrongType {
-                name: name.to_string(),
-                expected: "an integer",
-            }),
+            _ => Err(TunerError::WrongType { name: name.to_string(), expected: "an integer" }),
         }
     }
 
@@ -154,10 +148,7 @@ impl Params {
     pub fn get_str(&self, name: &str) -> Result<&str> {
         match self.lookup(name)? {
             ParamValue::Cat(v) => Ok(v),
-            _ => Err(TunerError::WrongType {
-                name: name.to_string(),
-                expected: "a categorical choice",
-            }),
+            _ => Err(TunerError::WrongType { name: name.to_string(), expected: "a categorical choice" }),
         }
     }
 
@@ -177,9 +168,7 @@ impl Params {
     }
 
     fn lookup(&self, name: &str) -> Result<&ParamValue> {
-        self.values.get(name).ok_or_else(|| TunerError::UnknownParam {
-            name: name.to_string(),
-        })
+        self.values.get(name).ok_or_else(|| TunerError::UnknownParam { name: name.to_string() })
     }
 }
 
@@ -237,9 +226,7 @@ impl SearchSpace {
             .params
             .iter()
             .position(|p| p.name == name)
-            .ok_or_else(|| TunerError::UnknownParam {
-                name: name.to_string(),
-            })?;
+            .ok_or_else(|| TunerError::UnknownParam { name: name.to_string() })?;
         let ok = match (&self.params[idx].domain, &value) {
             (Domain::Float { low, high, .. }, ParamValue::Float(v)) => *v >= *low && *v <= *high,
             (Domain::Int { low, high, .. }, ParamValue::Int(v)) => v >= low && v <= high,
@@ -259,9 +246,7 @@ impl SearchSpace {
 
     /// Builds a space from specs, validating each (used when reading a journal header).
     pub fn from_specs(specs: Vec<ParamSpec>) -> Result<Self> {
-        specs
-            .into_iter()
-            .try_fold(SearchSpace::new(), |s, p| s.push(&p.name, p.domain))
+        specs.into_iter().try_fold(SearchSpace::new(), |s, p| s.push(&p.name, p.domain))
     }
 
     fn push(mut self, name: &str, domain: Domain) -> Result<Self> {
@@ -269,25 +254,16 @@ impl SearchSpace {
             return Err(TunerError::EmptyName);
         }
         if self.params.iter().any(|p| p.name == name) {
-            return Err(TunerError::DuplicateName {
-                name: name.to_string(),
-            });
+            return Err(TunerError::DuplicateName { name: name.to_string() });
         }
-        let bad_bounds = |low: f64, high: f64| TunerError::InvalidBounds {
-            name: name.to_string(),
-            low,
-            high,
-        };
+        let bad_bounds = |low: f64, high: f64| TunerError::InvalidBounds { name: name.to_string(), low, high };
         match &domain {
             Domain::Float { low, high, log } => {
                 if !(low.is_finite() && high.is_finite() && low < high) {
                     return Err(bad_bounds(*low, *high));
                 }
                 if *log && *low <= 0.0 {
-                    return Err(TunerError::LogNeedsPositive {
-                        name: name.to_string(),
-                        low: *low,
-                    });
+                    return Err(TunerError::LogNeedsPositive { name: name.to_string(), low: *low });
                 }
             }
             Domain::Int { low, high, log } => {
@@ -296,18 +272,12 @@ impl SearchSpace {
                 }
                 // Log bins run over [low - 0.5, high + 0.5], which needs low >= 1.
                 if *log && *low < 1 {
-                    return Err(TunerError::LogNeedsPositive {
-                        name: name.to_string(),
-                        low: *low as f64,
-                    });
+                    return Err(TunerError::LogNeedsPositive { name: name.to_string(), low: *low as f64 });
                 }
             }
             Domain::Categorical { choices } => {
                 if choices.is_empty() {
-                    return Err(TunerError::InvalidChoices {
-                        name: name.to_string(),
-                        reason: "no choices".into(),
-                    });
+                    return Err(TunerError::InvalidChoices { name: name.to_string(), reason: "no choices".into() });
                 }
                 for (i, c) in choices.iter().enumerate() {
                     if choices[..i].contains(c) {
@@ -321,17 +291,12 @@ impl SearchSpace {
             Domain::Fixed { value } => {
                 if let ParamValue::Float(v) = value {
                     if !v.is_finite() {
-                        return Err(TunerError::InvalidFixed {
-                            name: name.to_string(),
-                        });
+                        return Err(TunerError::InvalidFixed { name: name.to_string() });
                     }
                 }
             }
         }
-        self.params.push(ParamSpec {
-            name: name.to_string(),
-            domain,
-        });
+        self.params.push(ParamSpec { name: name.to_string(), domain });
         Ok(self)
     }
 
@@ -342,9 +307,7 @@ impl SearchSpace {
 
     /// The searched parameters, in order: the coordinates of the unit cube.
     pub fn searched(&self) -> impl Iterator<Item = &ParamSpec> {
-        self.params
-            .iter()
-            .filter(|p| !matches!(p.domain, Domain::Fixed { .. }))
+        self.params.iter().filter(|p| !matches!(p.domain, Domain::Fixed { .. }))
     }
 
     /// Number of searched dimensions.
@@ -367,10 +330,7 @@ impl SearchSpace {
     pub fn from_unit(&self, u: &[f64]) -> Result<Params> {
         let d = self.dim();
         if u.len() != d {
-            return Err(TunerError::DimensionMismatch {
-                expected: d,
-                got: u.len(),
-            });
+            return Err(TunerError::DimensionMismatch { expected: d, got: u.len() });
         }
         let mut out = Params::new();
         let mut k = 0;
@@ -394,10 +354,7 @@ impl SearchSpace {
         let mut out = Vec::with_capacity(self.dim());
         for p in self.searched() {
             let v = params.lookup(&p.name)?;
-            let wrong = |expected| TunerError::WrongType {
-                name: p.name.clone(),
-                expected,
-            };
+            let wrong = |expected| TunerError::WrongType { name: p.name.clone(), expected };
             let u = match (&p.domain, v) {
                 (Domain::Float { low, high, log }, ParamValue::Float(x)) => {
                     let x = x.clamp(*low, *high);
@@ -420,12 +377,10 @@ impl SearchSpace {
                 }
                 (Domain::Int { .. }, _) => return Err(wrong("an integer")),
                 (Domain::Categorical { choices }, ParamValue::Cat(c)) => {
-                    let i = choices.iter().position(|x| x == c).ok_or_else(|| {
-                        TunerError::UnknownChoice {
-                            name: p.name.clone(),
-                            value: c.clone(),
-                        }
-                    })?;
+                    let i = choices
+                        .iter()
+                        .position(|x| x == c)
+                        .ok_or_else(|| TunerError::UnknownChoice { name: p.name.clone(), value: c.clone() })?;
                     (i as f64 + 0.5) / choices.len() as f64
                 }
                 (Domain::Categorical { .. }, _) => return Err(wrong("a categorical choice")),
@@ -440,11 +395,7 @@ impl SearchSpace {
 fn decode(dom: &Domain, x: f64) -> ParamValue {
     match dom {
         Domain::Float { low, high, log } => {
-            let v = if *log {
-                (low.ln() + x * (high.ln() - low.ln())).exp()
-            } else {
-                low + x * (high - low)
-            };
+            let v = if *log { (low.ln() + x * (high.ln() - low.ln())).exp() } else { low + x * (high - low) };
             // Rounding in exp/ln can step a hair outside the bounds.
             ParamValue::Float(v.clamp(*low, *high))
         }

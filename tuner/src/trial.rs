@@ -99,9 +99,7 @@ impl TrialOutcome {
     /// Reported metrics (empty for failed trials).
     pub fn metrics(&self) -> Option<&BTreeMap<String, f64>> {
         match self {
-            TrialOutcome::Complete { metrics, .. } | TrialOutcome::Pruned { metrics, .. } => {
-                Some(metrics)
-            }
+            TrialOutcome::Complete { metrics, .. } | TrialOutcome::Pruned { metrics, .. } => Some(metrics),
             TrialOutcome::Failed { .. } => None,
         }
     }
@@ -109,12 +107,9 @@ impl TrialOutcome {
     /// Scene evaluations spent.
     pub fn scenes_evaluated(&self) -> u64 {
         match self {
-            TrialOutcome::Complete {
-                scenes_evaluated, ..
+            TrialOutcome::Complete { scenes_evaluated, .. } | TrialOutcome::Pruned { scenes_evaluated, .. } => {
+                *scenes_evaluated
             }
-            | TrialOutcome::Pruned {
-                scenes_evaluated, ..
-            } => *scenes_evaluated,
             TrialOutcome::Failed { .. } => 0,
         }
     }
@@ -122,8 +117,7 @@ impl TrialOutcome {
     /// Per-scene scores (empty when not evaluated scene by scene).
     pub fn scene_scores(&self) -> &[f64] {
         match self {
-            TrialOutcome::Complete { scene_scores, .. }
-            | TrialOutcome::Pruned { scene_scores, .. } => scene_scores,
+            TrialOutcome::Complete { scene_scores, .. } | TrialOutcome::Pruned { scene_scores, .. } => scene_scores,
             TrialOutcome::Failed { .. } => &[],
         }
     }

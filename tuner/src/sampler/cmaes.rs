@@ -12,6 +12,9 @@
 //! A restart (IPOP: population doubled, mean at a fresh uniform point) happens when the
 //! step size falls below `tol_x` or the best loss stops changing.
 
+// Index loops mirror the textbook update equations; iterator chains would obscure them.
+#![allow(clippy::needless_range_loop)]
+
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, StandardNormal};
@@ -29,6 +32,17 @@ pub struct CmaEsSampler {
     popsize: Option<usize>,
     tol_x: f64,
     max_restarts: usize,
+    /// Where the last replay stopped. Only a shortcut: it is used when every point it
+    /// consumed is still in the history with the same loss, so results equal a full replay.
+    cache: Option<Checkpoint>,
+}
+
+#[derive(Clone, Debug)]
+struct Checkpoint {
+    key: Vec<u64>,
+    restart: usize,
+    es: Es,
+    consumed: Vec<(Vec<f64>, f64)>,
 }
 
 impl Default for CmaEsSampler {
@@ -40,13 +54,7 @@ impl Default for CmaEsSampler {
 impl CmaEsSampler {
     /// Starts at the cube's centre with sigma 0.3 and the default population `4 + 3 ln d`.
     pub fn new() -> Self {
-        CmaEsSampler {
-            n_startup: 0,
-            sigma0: 0.3,
-            popsize: None,
-            tol_x: 1e-5,
-            max_restarts: 9,
-        }
+        CmaEsSampler { n_startup: 0, sigma0: 0.3, popsize: None, tol_x: 1e-5, max_restarts: 9, cache: None }
     }
 
     /// Number of Sobol trials before the strategy starts; it then starts at the best of them.
@@ -70,10 +78,7 @@ impl CmaEsSampler {
     /// Population size of the first run (>= 2).
     pub fn with_popsize(mut self, n: usize) -> Result<Self> {
         if n < 2 {
-            return Err(TunerError::InvalidSetting {
-                what: "popsize",
-                reason: "must be at least 2".into(),
-            });
+            return Err(TunerError::InvalidSetting { what: "popsize", reason: "must be at least 2".into() });
         }
         self.popsize = Some(n);
         Ok(self)
@@ -85,24 +90,26 @@ impl CmaEsSampler {
         self
     }
 
-    /// Replays the strategy from `mean0`, considering only trials with id >= `start_id` as
-    /// its own (older ones still answer lookups), and returns the next point.
-    pub(crate) fn propose_from(
-        &self,
-        ctx: &SampleContext<'_>,
-        rng: &mut ChaCha8Rng,
-        mean0: Vec<f64>,
-    ) -> Vec<f64> {
+    /// Replays the strategy from `mean0` and returns the next point.
+    pub(crate) fn propose_from(&mut self, ctx: &SampleContext<'_>, rng: &mut ChaCha8Rng, mean0: Vec<f64>) -> Vec<f64> {
         let d = ctx.dim();
         if d == 0 {
             return Vec::new();
         }
         let memo = Memo::new(ctx.history, ctx.pending);
-        let base_lambda = self
-            .popsize
-            .unwrap_or(4 + (3.0 * (d as f64).ln()).floor() as usize);
+        let base_lambda = self.popsize.unwrap_or(4 + (3.0 * (d as f64).ln()).floor() as usize);
+        let mut key: Vec<u64> = vec![ctx.seed, self.sigma0.to_bits(), base_lambda as u64];
+        key.extend(mean0.iter().map(|v| v.to_bits()));
         let mut restart = 0usize;
         let mut es = Es::new(mean0, self.sigma0, base_lambda, d);
+        let mut consumed: Vec<(Vec<f64>, f64)> = Vec::new();
+        if let Some(cp) = self.cache.take() {
+            if cp.key == key && cp.consumed.iter().all(|(x, l)| memo.lookup(x) == Lookup::Known(*l)) {
+                restart = cp.restart;
+                es = cp.es;
+                consumed = cp.consumed;
+            }
+        }
         let mut guard = 0usize;
         let max_gens = 10 * (ctx.history.len() + 10) + 100;
         loop {
@@ -114,12 +121,16 @@ impl CmaEsSampler {
             grng.set_stream(((restart as u64) << 32) | es.gen as u64);
             let (raw, zs) = es.offspring(&mut grng);
             let mut losses = Vec::with_capacity(es.lambda);
+            let mut clamped = Vec::with_capacity(es.lambda);
             let mut first_missing = None;
             let mut blocked = false;
             for x in &raw {
                 let c = clamp_point(x);
                 match memo.lookup(&c) {
-                    Lookup::Known(v) => losses.push(v),
+                    Lookup::Known(v) => {
+                        losses.push(v);
+                        clamped.push(c);
+                    }
                     Lookup::Pending => blocked = true,
                     Lookup::Missing => {
                         if first_missing.is_none() {
@@ -128,10 +139,11 @@ impl CmaEsSampler {
                     }
                 }
             }
-            if let Some(c) = first_missing {
-                return c;
-            }
-            if blocked {
+            if first_missing.is_some() || blocked {
+                self.cache = Some(Checkpoint { key, restart, es: es.clone(), consumed });
+                if let Some(c) = first_missing {
+                    return c;
+                }
                 // All missing offspring are in flight: sample the distribution once more
                 // with the trial's own RNG (useful, but not part of the replayed run).
                 let z: Vec<f64> = (0..d).map(|_| StandardNormal.sample(rng)).collect();
@@ -142,25 +154,24 @@ impl CmaEsSampler {
                 let hi = losses.iter().cloned().fold(f64::NEG_INFINITY, f64::max);
                 (hi - lo).max(1e-12) * 10.0
             };
-            let fit: Vec<f64> = raw
-                .iter()
-                .zip(&losses)
-                .map(|(x, l)| l + pen_scale * outside_sq(x))
-                .collect();
+            let fit: Vec<f64> = raw.iter().zip(&losses).map(|(x, l)| l + pen_scale * outside_sq(x)).collect();
             let best_loss = losses.iter().cloned().fold(f64::INFINITY, f64::min);
             es.update(&zs, &fit, best_loss);
+            consumed.extend(clamped.into_iter().zip(losses));
             if es.should_restart(self.tol_x) && restart < self.max_restarts {
                 restart += 1;
-                let mut rrng = ChaCha8Rng::seed_from_u64(ctx.seed ^ 0x5eed_0f_c3a5);
+                let mut rrng = ChaCha8Rng::seed_from_u64(ctx.seed ^ 0x005e_ed0f_c3a5);
                 rrng.set_stream(restart as u64);
                 let mean: Vec<f64> = (0..d).map(|_| rrng.random::<f64>()).collect();
-                es = Es::new(mean, self.sigma0, base_lambda << restart.min(6), d);
+                // Restarts explore globally, so they never start narrower than 0.3.
+                es = Es::new(mean, self.sigma0.max(0.3), base_lambda << restart.min(6), d);
             }
         }
     }
 }
 
 /// The evolution strategy's state.
+#[derive(Clone, Debug)]
 struct Es {
     d: usize,
     lambda: usize,
@@ -187,9 +198,7 @@ struct Es {
 impl Es {
     fn new(mean: Vec<f64>, sigma: f64, lambda: usize, d: usize) -> Self {
         let mu = lambda / 2;
-        let mut weights: Vec<f64> = (0..mu)
-            .map(|i| (mu as f64 + 0.5).ln() - ((i + 1) as f64).ln())
-            .collect();
+        let mut weights: Vec<f64> = (0..mu).map(|i| (mu as f64 + 0.5).ln() - ((i + 1) as f64).ln()).collect();
         let s: f64 = weights.iter().sum();
         weights.iter_mut().for_each(|w| *w /= s);
         let mu_eff = 1.0 / weights.iter().map(|w| w * w).sum::<f64>();
@@ -232,24 +241,17 @@ impl Es {
     /// `B D z`.
     fn bdz(&self, z: &[f64]) -> Vec<f64> {
         let d = self.d;
-        (0..d)
-            .map(|i| (0..d).map(|k| self.b[i * d + k] * self.dvec[k] * z[k]).sum())
-            .collect()
+        (0..d).map(|i| (0..d).map(|k| self.b[i * d + k] * self.dvec[k] * z[k]).sum()).collect()
     }
 
     fn point(&self, z: &[f64]) -> Vec<f64> {
         let y = self.bdz(z);
-        self.mean
-            .iter()
-            .zip(&y)
-            .map(|(m, y)| m + self.sigma * y)
-            .collect()
+        self.mean.iter().zip(&y).map(|(m, y)| m + self.sigma * y).collect()
     }
 
     fn offspring(&self, rng: &mut ChaCha8Rng) -> (Vec<Vec<f64>>, Vec<Vec<f64>>) {
-        let zs: Vec<Vec<f64>> = (0..self.lambda)
-            .map(|_| (0..self.d).map(|_| StandardNormal.sample(rng)).collect())
-            .collect();
+        let zs: Vec<Vec<f64>> =
+            (0..self.lambda).map(|_| (0..self.d).map(|_| StandardNormal.sample(rng)).collect()).collect();
         (zs.iter().map(|z| self.point(z)).collect(), zs)
     }
 
@@ -270,17 +272,15 @@ impl Es {
             self.mean[k] += self.sigma * yw[k];
         }
         // C^{-1/2} y_w = B z_w.
-        let bz: Vec<f64> = (0..d)
-            .map(|i| (0..d).map(|k| self.b[i * d + k] * zw[k]).sum())
-            .collect();
+        let bz: Vec<f64> = (0..d).map(|i| (0..d).map(|k| self.b[i * d + k] * zw[k]).sum()).collect();
         let cs = (self.c_sigma * (2.0 - self.c_sigma) * self.mu_eff).sqrt();
         for k in 0..d {
             self.p_sigma[k] = (1.0 - self.c_sigma) * self.p_sigma[k] + cs * bz[k];
         }
         let ps_norm = self.p_sigma.iter().map(|v| v * v).sum::<f64>().sqrt();
         let g1 = (self.gen + 1) as f64;
-        let h_sigma = ps_norm / (1.0 - (1.0 - self.c_sigma).powf(2.0 * g1)).sqrt()
-            < (1.4 + 2.0 / (d as f64 + 1.0)) * self.chi_n;
+        let h_sigma =
+            ps_norm / (1.0 - (1.0 - self.c_sigma).powf(2.0 * g1)).sqrt() < (1.4 + 2.0 / (d as f64 + 1.0)) * self.chi_n;
         let hs = if h_sigma { 1.0 } else { 0.0 };
         let cc = (self.c_c * (2.0 - self.c_c) * self.mu_eff).sqrt();
         for k in 0..d {
@@ -298,9 +298,7 @@ impl Es {
                     + self.c_mu * rank_mu;
             }
         }
-        self.sigma *= ((self.c_sigma / self.d_sigma) * (ps_norm / self.chi_n - 1.0))
-            .min(1.0)
-            .exp();
+        self.sigma *= ((self.c_sigma / self.d_sigma) * (ps_norm / self.chi_n - 1.0)).min(1.0).exp();
         // Keep the step inside what makes sense on the unit cube.
         self.sigma = self.sigma.min(1.0);
         let (w, v) = sym_eigen(&self.c, d);

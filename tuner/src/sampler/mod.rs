@@ -9,7 +9,7 @@
 //!
 //! Sequential methods (CMA-ES, argmin's Nelder-Mead and particle swarm) are fitted into
 //! this by *replay*: on every ask the method is re-run from its deterministic start, and each
-//! cost it asks for is looked up in the history by the exact unit point (see [`Memo`]).
+//! cost it asks for is looked up in the history by the exact unit point (see `Memo`).
 //! The first point that has no value yet is the proposal. Replays are cheap next to a
 //! scene evaluation (a few thousand lookups), need no threads or channels, survive a
 //! resume untouched, and cope with several trials in flight.
@@ -89,16 +89,7 @@ pub trait Sampler: Send {
 }
 
 /// Names accepted by [`sampler_by_name`].
-pub const SAMPLER_NAMES: [&str; 8] = [
-    "default",
-    "random",
-    "sobol",
-    "tpe",
-    "cmaes",
-    "gp",
-    "nelder-mead",
-    "pso",
-];
+pub const SAMPLER_NAMES: [&str; 8] = ["default", "random", "sobol", "tpe", "cmaes", "gp", "nelder-mead", "pso"];
 
 /// A sampler with default settings, by CLI name.
 pub fn sampler_by_name(name: &str) -> Result<Box<dyn Sampler>> {
@@ -111,12 +102,7 @@ pub fn sampler_by_name(name: &str) -> Result<Box<dyn Sampler>> {
         "gp" => Box::new(GpSampler::new()),
         "nelder-mead" => Box::new(NelderMeadSampler::new()),
         "pso" => Box::new(PsoSampler::new()),
-        _ => {
-            return Err(TunerError::UnknownSampler {
-                name: name.to_string(),
-                valid: SAMPLER_NAMES.join(", "),
-            })
-        }
+        _ => return Err(TunerError::UnknownSampler { name: name.to_string(), valid: SAMPLER_NAMES.join(", ") }),
     })
 }
 
@@ -150,18 +136,12 @@ impl Memo {
         Self::from_iter(history.iter(), pending)
     }
 
-    pub(crate) fn from_iter<'a>(
-        history: impl Iterator<Item = &'a Observation>,
-        pending: &[Vec<f64>],
-    ) -> Self {
+    pub(crate) fn from_iter<'a>(history: impl Iterator<Item = &'a Observation>, pending: &[Vec<f64>]) -> Self {
         let mut known = HashMap::new();
         for o in history {
             known.entry(key(&o.unit)).or_insert(o.loss);
         }
-        Memo {
-            known,
-            pending: pending.iter().map(|p| key(p)).collect(),
-        }
+        Memo { known, pending: pending.iter().map(|p| key(p)).collect() }
     }
 
     pub(crate) fn lookup(&self, x: &[f64]) -> Lookup {
@@ -178,9 +158,7 @@ impl Memo {
 
 /// Clamps every coordinate into the cube (NaN to the centre).
 pub(crate) fn clamp_point(x: &[f64]) -> Vec<f64> {
-    x.iter()
-        .map(|v| if v.is_nan() { 0.5 } else { v.clamp(0.0, 1.0) })
-        .collect()
+    x.iter().map(|v| if v.is_nan() { 0.5 } else { v.clamp(0.0, 1.0) }).collect()
 }
 
 /// Squared distance from `x` to the cube, the penalty for infeasible points.
@@ -197,10 +175,7 @@ pub(crate) fn outside_sq(x: &[f64]) -> f64 {
 /// method is blocked because every point it needs is still in flight.
 pub(crate) fn perturb_best(ctx: &SampleContext<'_>, rng: &mut ChaCha8Rng, sigma: f64) -> Vec<f64> {
     use rand_distr::{Distribution, StandardNormal};
-    let best = ctx
-        .history
-        .iter()
-        .min_by(|a, b| a.loss.total_cmp(&b.loss));
+    let best = ctx.history.iter().min_by(|a, b| a.loss.total_cmp(&b.loss));
     match best {
         Some(b) => {
             let x: Vec<f64> = b
@@ -219,8 +194,5 @@ pub(crate) fn perturb_best(ctx: &SampleContext<'_>, rng: &mut ChaCha8Rng, sigma:
 
 /// The best observation among those with id < `before`.
 pub(crate) fn best_before(history: &[Observation], before: u64) -> Option<&Observation> {
-    history
-        .iter()
-        .filter(|o| o.id < before)
-        .min_by(|a, b| a.loss.total_cmp(&b.loss).then(a.id.cmp(&b.id)))
+    history.iter().filter(|o| o.id < before).min_by(|a, b| a.loss.total_cmp(&b.loss).then(a.id.cmp(&b.id)))
 }

@@ -29,9 +29,7 @@ pub(crate) fn sobol_point(index: u64, d: usize, seed: u64) -> Vec<f64> {
         .map(|k| {
             let dim = (k % 256) as u32;
             let extra = (k / 256) as u32;
-            let seed = s
-                .wrapping_add(wrap.wrapping_mul(0x9e37_79b9))
-                .wrapping_add(extra.wrapping_mul(0x85eb_ca6b));
+            let seed = s.wrapping_add(wrap.wrapping_mul(0x9e37_79b9)).wrapping_add(extra.wrapping_mul(0x85eb_ca6b));
             sobol_burley::sample(idx, dim, seed) as f64
         })
         .collect()

@@ -60,10 +60,7 @@ impl TpeSampler {
     /// Number of candidates drawn from the good estimator per ask (>= 1).
     pub fn with_n_ei_candidates(mut self, n: usize) -> Result<Self> {
         if n == 0 {
-            return Err(TunerError::InvalidSetting {
-                what: "n_ei_candidates",
-                reason: "must be at least 1".into(),
-            });
+            return Err(TunerError::InvalidSetting { what: "n_ei_candidates", reason: "must be at least 1".into() });
         }
         self.n_ei_candidates = n;
         Ok(self)
@@ -85,10 +82,7 @@ impl TpeSampler {
     /// Models only the most recent `n` trials (bounds the cost of an ask).
     pub fn with_max_history(mut self, n: usize) -> Result<Self> {
         if n < 2 {
-            return Err(TunerError::InvalidSetting {
-                what: "max_history",
-                reason: "must be at least 2".into(),
-            });
+            return Err(TunerError::InvalidSetting { what: "max_history", reason: "must be at least 2".into() });
         }
         self.max_history = n;
         Ok(self)
@@ -99,10 +93,6 @@ impl TpeSampler {
         self.sobol_startup = yes;
         self
     }
-
-    pub(crate) fn n_startup(&self) -> usize {
-        self.n_startup
-    }
 }
 
 /// A Parzen estimator over the unit cube.
@@ -111,10 +101,9 @@ struct Parzen {
     mus: Vec<Vec<f64>>,
     /// Per-dimension bandwidths of the numeric kernels (shared by data kernels).
     sigma: Vec<f64>,
-    /// log of the truncation normaliser per kernel and dimension.
-    log_z: Vec<Vec<f64>>,
-    /// Kernel log-weights.
-    log_w: Vec<f64>,
+    /// Per kernel: log-weight plus the numeric dimensions' Gaussian normalisers, so the
+    /// inner loop of `log_pdf` is only the quadratic term.
+    log_const: Vec<f64>,
     /// Smoothing mass for categorical kernels.
     cat_eps: f64,
 }
@@ -131,7 +120,7 @@ impl Parzen {
         let sigma = vec![s.clamp(min_s, 1.0); d];
         let mut mus: Vec<Vec<f64>> = points.iter().map(|p| p.to_vec()).collect();
         mus.push(vec![0.5; d]);
-        let log_z = mus
+        let log_z: Vec<Vec<f64>> = mus
             .iter()
             .enumerate()
             .map(|(i, mu)| {
@@ -147,13 +136,21 @@ impl Parzen {
             .collect();
         let w = 1.0 / (n as f64 + 1.0);
         let _ = n_total;
-        Parzen {
-            mus,
-            sigma,
-            log_z,
-            log_w: vec![w.ln(); n + 1],
-            cat_eps: 1.0 / (n as f64 + 1.0),
-        }
+        let log_w = vec![w.ln(); n + 1];
+        let ln_sqrt_2pi = 0.5 * (2.0 * std::f64::consts::PI).ln();
+        let log_const = (0..=n)
+            .map(|i| {
+                let mut c = log_w[i];
+                for (k, kind) in kinds.iter().enumerate() {
+                    if *kind == DimKind::Numeric {
+                        let s = if i == n { PRIOR_SIGMA } else { sigma[k] };
+                        c -= s.ln() + ln_sqrt_2pi + log_z[i][k];
+                    }
+                }
+                c
+            })
+            .collect();
+        Parzen { mus, sigma, log_const, cat_eps: 1.0 / (n as f64 + 1.0) }
     }
 
     fn n_kernels(&self) -> usize {
@@ -181,7 +178,9 @@ impl Parzen {
                     let own = bin(mu[k], nc);
                     // Smoothed one-hot: the kernel's own choice with weight 1, every choice
                     // with weight eps (the prior kernel is uniform).
-                    let c = if is_prior || rng.random::<f64>() < self.cat_eps * nc as f64 / (1.0 + self.cat_eps * nc as f64) {
+                    let c = if is_prior
+                        || rng.random::<f64>() < self.cat_eps * nc as f64 / (1.0 + self.cat_eps * nc as f64)
+                    {
                         rng.random_range(0..nc)
                     } else {
                         own
@@ -207,9 +206,8 @@ impl Parzen {
 
     fn log_pdf(&self, x: &[f64], kinds: &[DimKind]) -> f64 {
         let mut terms = Vec::with_capacity(self.n_kernels());
-        let ln_sqrt_2pi = 0.5 * (2.0 * std::f64::consts::PI).ln();
         for (i, mu) in self.mus.iter().enumerate() {
-            let mut lp = self.log_w[i];
+            let mut lp = self.log_const[i];
             let is_prior = i + 1 == self.mus.len();
             for (k, kind) in kinds.iter().enumerate() {
                 match kind {
@@ -224,9 +222,8 @@ impl Parzen {
                         lp += p.ln();
                     }
                     DimKind::Numeric => {
-                        let s = self.sigma_of(i, k);
-                        let z = (x[k] - mu[k]) / s;
-                        lp += -0.5 * z * z - s.ln() - ln_sqrt_2pi - self.log_z[i][k];
+                        let z = (x[k] - mu[k]) / self.sigma_of(i, k);
+                        lp -= 0.5 * z * z;
                     }
                 }
             }
@@ -257,13 +254,8 @@ impl TpeSampler {
         let mut order: Vec<usize> = (0..hist.len()).collect();
         order.sort_by(|&a, &b| hist[a].loss.total_cmp(&hist[b].loss).then(a.cmp(&b)));
         let n = hist.len();
-        let n_good = ((self.gamma * n as f64).ceil() as usize)
-            .min(self.gamma_cap)
-            .clamp(1, n.max(1));
-        let good: Vec<&[f64]> = order[..n_good.min(n)]
-            .iter()
-            .map(|&i| hist[i].unit.as_slice())
-            .collect();
+        let n_good = ((self.gamma * n as f64).ceil() as usize).min(self.gamma_cap).clamp(1, n.max(1));
+        let good: Vec<&[f64]> = order[..n_good.min(n)].iter().map(|&i| hist[i].unit.as_slice()).collect();
         // Pending points are lies with the worst loss: they belong to the bad set.
         let bad: Vec<&[f64]> = order[n_good.min(n)..]
             .iter()
