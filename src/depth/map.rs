@@ -89,12 +89,7 @@ impl DepthMap {
     /// Sets every pixel where `keep` is false to `NaN`.
     pub fn masked(&self, keep: &Mask) -> Result<DepthMap> {
         keep.check_size(self.width, self.height, "mask")?;
-        let data = self
-            .data
-            .iter()
-            .zip(keep.data())
-            .map(|(&z, &k)| if k { z } else { f32::NAN })
-            .collect();
+        let data = self.data.iter().zip(keep.data()).map(|(&z, &k)| if k { z } else { f32::NAN }).collect();
         Ok(DepthMap { width: self.width, height: self.height, data })
     }
 }
