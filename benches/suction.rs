@@ -1,1 +1,86 @@
-fn main() {}
+//! Suction detection speed on a cluttered scene: 15 seeded boxes and plates of various sizes and tilts
+//! seen from 0.8 m, at 640x480 and 1280x1024 (the same horizontal field of view), and at three window
+//! sizes (the cost per pixel must not depend on them: integral images).
+
+use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion};
+use std::hint::black_box;
+use std::time::Duration;
+
+use grasptune::depth::{DepthMap, Intrinsics, Mask};
+use grasptune::sim::{render, Camera, Scene};
+use grasptune::suction::{detect, SuctionParams};
+use parry3d::math::{Pose, Rotation, Vector};
+use parry3d::shape::SharedShape;
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+
+/// 15 boxes and plates scattered over a 0.5 x 0.35 m area, some tilted up to 25 degrees.
+fn cluttered_scene(seed: u64) -> Scene {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let mut scene = Scene::new().with_floor();
+    for id in 1..=15u32 {
+        let plate = rng.random_bool(0.4);
+        let sx = rng.random_range(0.04..0.14f32);
+        let sy = rng.random_range(0.03..0.10f32);
+        let sz = if plate { rng.random_range(0.005..0.015f32) } else { rng.random_range(0.02..0.08f32) };
+        let x = rng.random_range(-0.25..0.25f32);
+        let y = rng.random_range(-0.17..0.17f32);
+        let z = rng.random_range(0.0..0.06f32) + sz / 2.0;
+        let yaw = rng.random_range(0.0..std::f32::consts::PI);
+        let tilt_x = rng.random_range(-25f32..25.0).to_radians() * rng.random_range(0.0..1.0f32).round();
+        let tilt_y = rng.random_range(-15f32..15.0).to_radians();
+        let rotation =
+            Rotation::from_rotation_z(yaw) * Rotation::from_rotation_x(tilt_x) * Rotation::from_rotation_y(tilt_y);
+        let pose = Pose::from_parts(Vector::new(x, y, z), rotation);
+        scene = scene.with(id, SharedShape::cuboid(sx / 2.0, sy / 2.0, sz / 2.0), pose);
+    }
+    scene
+}
+
+struct Frame {
+    depth: DepthMap,
+    intrinsics: Intrinsics,
+    objects: Mask,
+}
+
+fn frame(width: usize, height: usize, focal: f64) -> Frame {
+    let k =
+        Intrinsics::new(width, height, focal, focal, (width as f64 - 1.0) / 2.0, (height as f64 - 1.0) / 2.0).unwrap();
+    let r = render(&cluttered_scene(7), &Camera::looking_down(k, 0.8));
+    let objects = r.depth.data().iter().map(|&z| !z.is_nan() && z < 0.795).collect();
+    let objects = Mask::new(width, height, objects).unwrap();
+    Frame { depth: r.depth, intrinsics: k, objects }
+}
+
+fn bench_suction(c: &mut Criterion) {
+    let frames = [("640x480", frame(640, 480, 600.0)), ("1280x1024", frame(1280, 1024, 1200.0))];
+    let mut group = c.benchmark_group("suction_detect");
+    group.measurement_time(Duration::from_secs(3)).sample_size(20).warm_up_time(Duration::from_secs(1));
+    for (name, f) in &frames {
+        let params = SuctionParams::default();
+        let det = detect(&f.depth, &f.intrinsics, Some(&f.objects), &params).unwrap();
+        eprintln!(
+            "{name}: {} regions, {} grasps, working {}x{} (scale {})",
+            det.region_count,
+            det.grasps.len(),
+            det.working.width,
+            det.working.height,
+            det.working.scale
+        );
+        group.bench_function(BenchmarkId::new("default", name), |b| {
+            b.iter(|| detect(black_box(&f.depth), &f.intrinsics, Some(&f.objects), &params).unwrap())
+        });
+    }
+    // Window sizes at 1280x1024: the cost must stay flat.
+    let f = &frames[1].1;
+    for window in [0.006, 0.012, 0.024] {
+        let params = SuctionParams { normal_window: window, variance_window: window, ..Default::default() };
+        group.bench_function(BenchmarkId::new("1280x1024_window_m", window), |b| {
+            b.iter(|| detect(black_box(&f.depth), &f.intrinsics, Some(&f.objects), &params).unwrap())
+        });
+    }
+    group.finish();
+}
+
+criterion_group!(benches, bench_suction);
+criterion_main!(benches);

@@ -7,6 +7,7 @@
 //! the centre of the top-left pixel; every user-set length in metres; angles in configs in degrees, in
 //! outputs in radians.
 
+pub mod config;
 pub mod dataset;
 pub mod depth;
 pub mod error;
@@ -17,6 +18,7 @@ pub mod params;
 pub mod report;
 pub mod sim;
 pub mod suction;
+pub mod tuning;
 pub mod two_finger;
 
 pub use error::{Error, Result};

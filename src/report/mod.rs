@@ -4,3 +4,4 @@
 pub mod colormap;
 pub mod output;
 pub mod overlay;
+pub mod plots;

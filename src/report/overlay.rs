@@ -201,7 +201,13 @@ mod tests {
     fn two_finger_overlay_draws_fingers_on_both_sides_of_the_centre() {
         let d = DepthMap::filled(200, 100, 0.8).unwrap();
         let k = Intrinsics::new(200, 100, 200.0, 200.0, 99.5, 49.5).unwrap();
-        let img = two_finger_overlay(&d, &k, None, &[grasp(1, 100.0, 50.0, 0.0)], FingerShape { width: 0.02, thickness: 0.01 });
+        let img = two_finger_overlay(
+            &d,
+            &k,
+            None,
+            &[grasp(1, 100.0, 50.0, 0.0)],
+            FingerShape { width: 0.02, thickness: 0.01 },
+        );
         // Opening 60 mm at 0.8 m with f = 200 px: fingers centred 7.5 + 1.25 px left and right.
         assert_eq!(*img.get_pixel(91, 50), LEFT);
         assert_eq!(*img.get_pixel(109, 50), RIGHT);

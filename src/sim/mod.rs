@@ -1,12 +1,24 @@
 //! Synthetic bins: the paper's object types, scenes of rigid bodies, ray-cast rendering, physics piles,
 //! the sensor model, the grasp judge and bin-clearing episodes.
 
+pub mod bin;
 pub mod episode;
 pub mod judge;
 pub mod kind;
+pub mod objects;
+#[cfg(feature = "sim")]
+pub mod physics;
+pub mod pile;
 pub mod render;
 pub mod scene;
+pub mod sensor;
+pub mod shape_desc;
 
+pub use bin::{BinSpec, SettleSpec};
 pub use kind::{Hand, ObjectKind};
+pub use objects::{make_object, ObjectModel};
+pub use pile::{Pile, SimFrame};
 pub use render::{render, Rendering};
 pub use scene::{Body, Camera, ObjectProps, Scene};
+pub use sensor::SensorModel;
+pub use shape_desc::{PoseDesc, ShapeDesc};

@@ -5,8 +5,9 @@
 //! applied on top by the simulator, never here.
 
 use parry3d::bounding_volume::Aabb;
-use parry3d::math::Vector;
+use parry3d::math::{Pose, Vector};
 use parry3d::query::{Ray, RayCast};
+use parry3d::shape::SharedShape;
 use rayon::prelude::*;
 
 use super::scene::{Camera, Scene};
@@ -27,43 +28,170 @@ pub struct Rendering {
 /// Instance id of a pixel whose ray hits nothing.
 pub const NOTHING: u32 = u32::MAX;
 
+/// A ray hit: which body (index into `scene.bodies`), the time of impact and the world normal.
+#[derive(Clone, Copy, Debug)]
+pub struct Hit {
+    /// Index of the body in `scene.bodies`.
+    pub body: usize,
+    /// Time of impact along the ray (in units of the ray direction's length).
+    pub toi: f32,
+    /// Outward surface normal at the hit, world frame.
+    pub normal: Vector,
+}
+
+/// Casts rays against every body of a scene.
+///
+/// Culling makes it fast, without changing any hit: compounds are split into their parts, each with
+/// its world bounding box; [`render`] projects the boxes into the image so that a pixel only tests the
+/// parts whose projected box covers it; and a ray reaches the exact shape test only for boxes it
+/// crosses nearer than the best hit so far (a test checks against a brute-force cast).
+pub struct RayCaster<'a> {
+    scene: &'a Scene,
+    pieces: Vec<Piece>,
+}
+
+/// One convex-or-primitive piece of a body (a body, or one part of a compound), placed in the world.
+struct Piece {
+    body: usize,
+    pose: Pose,
+    shape: SharedShape,
+    aabb: Aabb,
+}
+
+impl<'a> RayCaster<'a> {
+    /// Prepares `scene` for ray casting: compounds are split into their parts, each with its own
+    /// world bounding box (tighter culling than the compound's box).
+    pub fn new(scene: &'a Scene) -> RayCaster<'a> {
+        let mut pieces = Vec::with_capacity(scene.bodies.len());
+        for (body, b) in scene.bodies.iter().enumerate() {
+            let mut push = |pose: Pose, shape: &SharedShape| {
+                let aabb = shape.compute_aabb(&pose);
+                pieces.push(Piece { body, pose, shape: shape.clone(), aabb });
+            };
+            match b.shape.as_compound() {
+                Some(c) => c.shapes().iter().for_each(|(p, s)| push(b.pose * *p, s)),
+                None => push(b.pose, &b.shape),
+            }
+        }
+        RayCaster { scene, pieces }
+    }
+
+    /// The nearest hit with `0 < toi < max_toi`, if any.
+    pub fn cast(&self, ray: &Ray, max_toi: f32) -> Option<Hit> {
+        self.cast_among(ray, max_toi, self.pieces.iter())
+    }
+
+    fn cast_among<'p>(&self, ray: &Ray, max_toi: f32, pieces: impl Iterator<Item = &'p Piece>) -> Option<Hit> {
+        let mut best = max_toi;
+        let mut hit = None;
+        for piece in pieces {
+            match piece.aabb.cast_local_ray(ray, best, true) {
+                Some(t) if t < best => {}
+                _ => continue,
+            }
+            if let Some(inter) = piece.shape.cast_ray_and_get_normal(&piece.pose, ray, best, true) {
+                if inter.time_of_impact < best && inter.time_of_impact > 0.0 {
+                    best = inter.time_of_impact;
+                    hit = Some(Hit { body: piece.body, toi: best, normal: inter.normal });
+                }
+            }
+        }
+        hit
+    }
+
+    /// Whether anything lies on the ray before `max_toi` (stops at the first hit found).
+    pub fn blocked(&self, ray: &Ray, max_toi: f32) -> bool {
+        self.pieces.iter().any(|p| {
+            p.aabb.cast_local_ray(ray, max_toi, true).is_some()
+                && p.shape.cast_ray(&p.pose, ray, max_toi, true).is_some_and(|t| t > 0.0)
+        })
+    }
+
+    /// For each image row of `camera`, the pieces whose bounding box may be seen in that row, with
+    /// the column range it may cover. Exact culling: the projection of a box lying in front of the
+    /// camera lies inside the projected bounding rectangle of its 8 corners; a box reaching behind
+    /// the camera plane is a candidate everywhere.
+    fn image_bands(&self, camera: &Camera) -> Vec<Vec<(usize, usize, usize)>> {
+        let k = camera.intrinsics;
+        let (w, h) = (k.width, k.height);
+        let mut rows = vec![Vec::new(); h];
+        for (i, p) in self.pieces.iter().enumerate() {
+            let (mut u0, mut u1, mut v0, mut v1) = (f64::MAX, f64::MIN, f64::MAX, f64::MIN);
+            let mut behind = false;
+            for c in 0..8 {
+                let corner = Vector::new(
+                    if c & 1 == 0 { p.aabb.mins.x } else { p.aabb.maxs.x },
+                    if c & 2 == 0 { p.aabb.mins.y } else { p.aabb.maxs.y },
+                    if c & 4 == 0 { p.aabb.mins.z } else { p.aabb.maxs.z },
+                );
+                let q = camera.world_to_camera(corner);
+                if q.z <= 1e-6 {
+                    behind = true;
+                    break;
+                }
+                let [u, v] = k.project([q.x as f64, q.y as f64, q.z as f64]);
+                (u0, u1, v0, v1) = (u0.min(u), u1.max(u), v0.min(v), v1.max(v));
+            }
+            let (cu0, cu1, cv0, cv1) = if behind {
+                (0, w - 1, 0, h - 1)
+            } else {
+                // One pixel of margin for rounding.
+                let clamp = |x: f64, n: usize| (x.max(0.0) as usize).min(n - 1);
+                if u1 < -1.0 || v1 < -1.0 || u0 > w as f64 || v0 > h as f64 {
+                    continue;
+                }
+                (
+                    clamp(u0.floor() - 1.0, w),
+                    clamp(u1.ceil() + 1.0, w),
+                    clamp(v0.floor() - 1.0, h),
+                    clamp(v1.ceil() + 1.0, h),
+                )
+            };
+            for row in rows.iter_mut().take(cv1 + 1).skip(cv0) {
+                row.push((i, cu0, cu1));
+            }
+        }
+        rows
+    }
+
+    /// The scene being cast against.
+    pub fn scene(&self) -> &Scene {
+        self.scene
+    }
+}
+
+/// The camera-frame direction of pixel (u, v), scaled so that its z component is 1 (so that a
+/// time of impact along it equals the depth).
+pub fn pixel_direction(camera: &Camera, u: usize, v: usize) -> Vector {
+    let k = camera.intrinsics;
+    Vector::new(((u as f64 - k.cx) / k.fx) as f32, ((v as f64 - k.cy) / k.fy) as f32, 1.0)
+}
+
 /// Renders `scene` as seen by `camera`. Rows are cast in parallel.
 pub fn render(scene: &Scene, camera: &Camera) -> Rendering {
     let k = camera.intrinsics;
     let (w, h) = (k.width, k.height);
-    let aabbs: Vec<Aabb> = scene.bodies.iter().map(|b| b.shape.compute_aabb(&b.pose)).collect();
+    let caster = RayCaster::new(scene);
+    let bands = caster.image_bands(camera);
     let origin = camera.pose.translation;
     let rot = camera.pose.rotation;
+    let inv_rot = rot.inverse();
     let max_toi = 100.0;
 
-    let rows: Vec<(Vec<f32>, Vec<u32>, Vec<[f32; 3]>)> = (0..h)
-        .into_par_iter()
-        .map(|v| {
-            let mut depth = vec![f32::NAN; w];
-            let mut inst = vec![NOTHING; w];
-            let mut normal = vec![[0.0f32; 3]; w];
+    let mut depth = vec![f32::NAN; w * h];
+    let mut instance = vec![NOTHING; w * h];
+    let mut normal = vec![[0.0f32; 3]; w * h];
+    depth.par_chunks_mut(w).zip(instance.par_chunks_mut(w)).zip(normal.par_chunks_mut(w)).enumerate().for_each(
+        |(v, ((depth, inst), normal))| {
             for u in 0..w {
                 // With the camera-frame direction's z = 1, the time of impact is the depth itself.
-                let dir_cam = Vector::new(((u as f64 - k.cx) / k.fx) as f32, ((v as f64 - k.cy) / k.fy) as f32, 1.0);
+                let dir_cam = pixel_direction(camera, u, v);
                 let ray = Ray::new(origin, rot * dir_cam);
-                let mut best = max_toi;
-                let mut hit = None;
-                for (i, body) in scene.bodies.iter().enumerate() {
-                    match aabbs[i].cast_local_ray(&ray, best, true) {
-                        Some(t) if t < best => {}
-                        _ => continue,
-                    }
-                    if let Some(inter) = body.shape.cast_ray_and_get_normal(&body.pose, &ray, best, true) {
-                        if inter.time_of_impact < best && inter.time_of_impact > 0.0 {
-                            best = inter.time_of_impact;
-                            hit = Some((i, inter.normal));
-                        }
-                    }
-                }
-                if let Some((i, n)) = hit {
-                    depth[u] = best;
-                    inst[u] = scene.bodies[i].id;
-                    let mut nc = rot.inverse() * n;
+                let candidates = bands[v].iter().filter(|(_, u0, u1)| (*u0..=*u1).contains(&u));
+                if let Some(hit) = caster.cast_among(&ray, max_toi, candidates.map(|(i, _, _)| &caster.pieces[*i])) {
+                    depth[u] = hit.toi;
+                    inst[u] = scene.bodies[hit.body].id;
+                    let mut nc = inv_rot * hit.normal;
                     if nc.dot(dir_cam) > 0.0 {
                         nc = -nc;
                     }
@@ -71,18 +199,8 @@ pub fn render(scene: &Scene, camera: &Camera) -> Rendering {
                     normal[u] = [nc.x, nc.y, nc.z];
                 }
             }
-            (depth, inst, normal)
-        })
-        .collect();
-
-    let mut depth = Vec::with_capacity(w * h);
-    let mut instance = Vec::with_capacity(w * h);
-    let mut normal = Vec::with_capacity(w * h);
-    for (d, i, n) in rows {
-        depth.extend(d);
-        instance.extend(i);
-        normal.extend(n);
-    }
+        },
+    );
     Rendering { depth: DepthMap::new(w, h, depth).expect("rendered size matches intrinsics"), instance, normal }
 }
 
@@ -125,5 +243,53 @@ mod tests {
         let cam = Camera::looking_at(k, [0.0, -0.5, 0.8], [0.0, 0.0, 0.0], [0.0, 0.0, 1.0]);
         let r = render(&Scene::new().with_floor(), &cam);
         assert!(r.depth.at(32, 0) > r.depth.at(32, 47));
+    }
+
+    fn hull() -> SharedShape {
+        let pts: Vec<Vector> = (0..40)
+            .map(|i| {
+                let a = i as f32 * 2.4;
+                let z = (i as f32 / 39.0) * 2.0 - 1.0;
+                let r = (1.0 - z * z).sqrt();
+                Vector::new(0.05 * r * a.cos(), 0.03 * r * a.sin(), 0.03 * z)
+            })
+            .collect();
+        SharedShape::convex_hull(&pts).unwrap()
+    }
+
+    /// Slow reference: every body's exact ray cast, no bounding-box culling.
+    fn brute_force(scene: &Scene, ray: &Ray, max_toi: f32) -> Option<(usize, f32)> {
+        let mut best: Option<(usize, f32)> = None;
+        for (i, b) in scene.bodies.iter().enumerate() {
+            if let Some(t) = b.shape.cast_ray(&b.pose, ray, max_toi, true) {
+                if t > 0.0 && best.is_none_or(|(_, bt)| t < bt) {
+                    best = Some((i, t));
+                }
+            }
+        }
+        best
+    }
+
+    proptest::proptest! {
+        #[test]
+        fn ray_caster_finds_the_same_nearest_hit_as_brute_force(
+            ox in -0.3f32..0.3, oy in -0.3f32..0.3, dx in -0.6f32..0.6, dy in -0.6f32..0.6,
+        ) {
+            let scene = Scene::new()
+                .with_floor()
+                .with_box_on_floor(1, [0.0, 0.0], [0.1, 0.08, 0.05], 30.0)
+                .with_box_on_floor(2, [0.08, 0.05], [0.05, 0.05, 0.12], -10.0)
+                .with_lying_cylinder(3, [-0.1, 0.0], 0.03, 0.2, 45.0)
+                .with(4, hull(), parry3d::math::Pose::translation(0.05, -0.08, 0.03));
+            let ray = Ray::new(Vector::new(ox, oy, 0.8), Vector::new(dx, dy, -1.0));
+            let caster = RayCaster::new(&scene);
+            let fast = caster.cast(&ray, 100.0).map(|h| (h.body, h.toi));
+            let slow = brute_force(&scene, &ray, 100.0);
+            proptest::prop_assert_eq!(fast.map(|f| f.0), slow.map(|s| s.0));
+            if let (Some(f), Some(s)) = (fast, slow) {
+                proptest::prop_assert!((f.1 - s.1).abs() < 1e-5, "body {} fast {} slow {}", f.0, f.1, s.1);
+            }
+            proptest::prop_assert_eq!(caster.blocked(&ray, 100.0), slow.is_some());
+        }
     }
 }

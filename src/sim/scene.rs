@@ -105,10 +105,8 @@ impl Scene {
     /// Adds a box of full `size` (x, y, z metres) resting on the floor, centred at (x, y), turned by
     /// `yaw_deg` degrees about the world z axis.
     pub fn with_box_on_floor(self, id: u32, xy: [f32; 2], size: [f32; 3], yaw_deg: f32) -> Scene {
-        let pose = Pose::from_parts(
-            Vector::new(xy[0], xy[1], size[2] / 2.0),
-            Rotation::from_rotation_z(yaw_deg.to_radians()),
-        );
+        let pose =
+            Pose::from_parts(Vector::new(xy[0], xy[1], size[2] / 2.0), Rotation::from_rotation_z(yaw_deg.to_radians()));
         self.with(id, SharedShape::cuboid(size[0] / 2.0, size[1] / 2.0, size[2] / 2.0), pose)
     }
 
@@ -116,10 +114,7 @@ impl Scene {
     /// `yaw_deg` about world z (yaw 0 = axis along world y).
     pub fn with_lying_cylinder(self, id: u32, xy: [f32; 2], radius: f32, length: f32, yaw_deg: f32) -> Scene {
         // parry's cylinder axis is its local y; lying = axis in the floor plane, already horizontal.
-        let pose = Pose::from_parts(
-            Vector::new(xy[0], xy[1], radius),
-            Rotation::from_rotation_z(yaw_deg.to_radians()),
-        );
+        let pose = Pose::from_parts(Vector::new(xy[0], xy[1], radius), Rotation::from_rotation_z(yaw_deg.to_radians()));
         self.with(id, SharedShape::cylinder(length / 2.0, radius), pose)
     }
 

@@ -1,1 +1,196 @@
-//! (in progress)
+//! The suction estimator of the paper (section 4): flat areas from the variance of local surface
+//! normals, split by a watershed, graded per pixel, checked for interference with the hand, ranked.
+//!
+//! Stages, one module each, all on a [`working::Cloud`] (the objects' bounding box plus a margin,
+//! block-averaged to about `working_resolution` metres per pixel):
+//!
+//! 1. [`normals`]: least-squares plane fits over metric windows via integral images of point moments;
+//! 2. [`flatness`]: normal variance `1 - |mean n|^2` via integral images; flat mask = variance below
+//!    the threshold on object pixels;
+//! 3. [`watershed`] + [`segment`]: connected flat areas, split at necks by a distance-transform marker
+//!    watershed, areas smaller than the cup dropped;
+//! 4. [`score`]: per-pixel grades A / B / C of distance to centroid, normal variance and approach angle,
+//!    score = #A - #C;
+//! 5. [`interference`]: each region's pixels best first until the cup seals and the tool body is free;
+//! 6. [`rank`]: the regions' candidates by score, then the tie-break metric.
+//!
+//! Holes (NaN) are excluded from every sum and never produce a normal, a flat pixel or a grasp.
+
+pub mod flatness;
+pub mod integral;
+pub mod interference;
+pub mod normals;
+pub mod params;
+pub mod rank;
+pub mod score;
+pub mod segment;
+pub mod watershed;
+pub mod working;
+
+use rayon::prelude::*;
+
+use crate::depth::{DepthMap, Intrinsics, Mask};
+use crate::error::Result;
+use crate::grasp::SuctionGrasp;
+use crate::params::Tunable;
+
+pub use params::{SuctionParams, TieBreak};
+
+use interference::Hand;
+use normals::Window;
+use working::Cloud;
+
+/// What [`detect`] found, with the intermediate images for debugging and overlays.
+#[derive(Clone, Debug)]
+pub struct SuctionDetection {
+    /// Ranked grasps (rank 1 = best), at most one per flat region.
+    pub grasps: Vec<SuctionGrasp>,
+    /// Region label per pixel of the input image (row-major, `width x height`), 0 = none. Only object
+    /// pixels with a reading carry a label; `SuctionGrasp::region` refers to these labels.
+    pub regions: Vec<u32>,
+    /// Input image width.
+    pub width: usize,
+    /// Input image height.
+    pub height: usize,
+    /// Debug: where the working image lies in the input and its resolution.
+    pub working: WorkingFrame,
+    /// Debug: flat mask of the working image (row-major `working.width x working.height`).
+    pub flat: Vec<bool>,
+    /// Debug: normal variance of the working image (`NaN` = undefined).
+    pub variance: Vec<f32>,
+    /// Debug: number of regions after the watershed and the cup-area test (some may have no grasp).
+    pub region_count: usize,
+    /// Debug: poses refused by the interference check over all regions.
+    pub refused_poses: usize,
+}
+
+/// The working image's placement: working pixel (i, j) averages the input pixels
+/// `[u0 + i scale, u0 + (i + 1) scale) x [v0 + j scale, v0 + (j + 1) scale)`.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct WorkingFrame {
+    /// Block side in input pixels.
+    pub scale: usize,
+    /// Input column of the working image's left edge.
+    pub u0: usize,
+    /// Input row of the working image's top edge.
+    pub v0: usize,
+    /// Working image width.
+    pub width: usize,
+    /// Working image height.
+    pub height: usize,
+}
+
+impl SuctionDetection {
+    fn empty(width: usize, height: usize) -> Self {
+        SuctionDetection {
+            grasps: Vec::new(),
+            regions: vec![0; width * height],
+            width,
+            height,
+            working: WorkingFrame::default(),
+            flat: Vec::new(),
+            variance: Vec::new(),
+            region_count: 0,
+            refused_poses: 0,
+        }
+    }
+}
+
+/// Finds suction grasps in `depth` (the full map: neighbouring geometry matters for interference).
+///
+/// `objects` says which pixels are objects (from the workspace); None = every pixel with a reading.
+/// Regions and grasps lie only on object pixels. Only the objects' bounding box plus a margin (the
+/// windows and the tool's reach, at the objects' median depth) is processed.
+///
+/// Errors: invalid `params` (naming the key), intrinsics or mask of another size than `depth`.
+pub fn detect(
+    depth: &DepthMap,
+    intrinsics: &Intrinsics,
+    objects: Option<&Mask>,
+    params: &SuctionParams,
+) -> Result<SuctionDetection> {
+    params.validate()?;
+    intrinsics.validate()?;
+    let (w, h) = (depth.width(), depth.height());
+    intrinsics.check_size(w, h)?;
+    if let Some(m) = objects {
+        m.check_size(w, h, "object mask vs depth image")?;
+    }
+    let mut out = SuctionDetection::empty(w, h);
+    let Some(bbox) = working::object_bbox(depth, objects) else { return Ok(out) };
+    let Some(z_ref) = working::median_object_depth(depth, objects, bbox) else { return Ok(out) };
+
+    let scale = working::block_scale(params.working_resolution, z_ref, intrinsics);
+    let margin_m = params.normal_window.max(params.variance_window)
+        + params.cup_radius.max(params.tool_radius)
+        + params.tool_length * params.max_approach_angle_deg.to_radians().sin();
+    let margin = intrinsics.metres_to_pixels(margin_m, z_ref).ceil() as usize;
+    let crop = working::grow(bbox, margin, w, h);
+    let cloud = Cloud::from_crop(depth, intrinsics, objects, crop, scale);
+    let focal = cloud.focal();
+
+    let normals = normals::estimate(&cloud, Window::Metric { side: params.normal_window, focal });
+    let variance = flatness::normal_variance(&cloud, &normals, Window::Metric { side: params.variance_window, focal });
+    let flat = flatness::flat_mask(&cloud, &variance, params.variance_threshold);
+
+    let erosion = params.erosion_depth;
+    let (mut labels, count) =
+        watershed::split(&flat, cloud.width, cloud.height, |i, d_px| d_px * cloud.depth[i] as f64 / focal > erosion);
+    let min_area = std::f64::consts::PI * params.cup_radius * params.cup_radius;
+    let regions = segment::regions(&cloud, &normals, &mut labels, count, min_area);
+
+    let hand = Hand::of(params);
+    let max_angle = params.max_approach_angle_deg.to_radians();
+    let walks: Vec<(usize, Option<rank::Candidate>)> = regions
+        .par_iter()
+        .map(|region| {
+            let scores = score::score_region(&cloud, &normals, &variance, region, params);
+            let walk = interference::first_free(
+                &cloud,
+                &normals,
+                scores,
+                &hand,
+                params.tie_break,
+                params.max_trials,
+                max_angle,
+            );
+            (walk.refused, walk.found.map(|p| rank::candidate(region, p)))
+        })
+        .collect();
+    out.refused_poses = walks.iter().map(|w| w.0).sum();
+    let candidates: Vec<rank::Candidate> = walks.into_iter().filter_map(|w| w.1).collect();
+    out.grasps = rank::rank(&cloud, &normals, candidates, params.tie_break);
+    out.region_count = regions.len();
+    write_input_labels(&mut out.regions, depth, objects, &cloud, &labels, crop);
+    out.working =
+        WorkingFrame { scale: cloud.scale, u0: cloud.u0, v0: cloud.v0, width: cloud.width, height: cloud.height };
+    out.flat = flat;
+    out.variance = variance;
+    Ok(out)
+}
+
+/// Spreads the working labels to the input pixels of their blocks that are objects with a reading.
+fn write_input_labels(
+    regions: &mut [u32],
+    depth: &DepthMap,
+    objects: Option<&Mask>,
+    cloud: &Cloud,
+    labels: &[u32],
+    crop: working::Rect,
+) {
+    let (u0, v0, u1, v1) = crop;
+    let w = depth.width();
+    let s = cloud.scale;
+    regions[v0 * w..v1 * w].par_chunks_mut(w).enumerate().for_each(|(dv, row)| {
+        let v = v0 + dv;
+        let j = dv / s;
+        let src = depth.row(v);
+        let labels_row = &labels[j * cloud.width..(j + 1) * cloud.width];
+        for u in u0..u1 {
+            let l = labels_row[(u - u0) / s];
+            if l != 0 && !src[u].is_nan() && objects.is_none_or(|m| m.data()[v * w + u]) {
+                row[u] = l;
+            }
+        }
+    });
+}

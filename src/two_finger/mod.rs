@@ -1,1 +1,311 @@
-//! (in progress)
+//! The two-finger estimator of the paper (section 3): one-finger insertion candidates, pairing,
+//! merging and priority ordering, searched over rotated copies of the depth map.
+//!
+//! Pipeline of [`detect`]:
+//! 1. **Workspace.** The objects (`objects` mask, or every pixel with a reading) give a bounding box;
+//!    it is grown by the farthest a finger can reach beside an object (half the widest opening, the
+//!    finger thickness and half its width, the edge search distances) and only that ROI is processed.
+//!    The full depth map is used inside it: floor and background are real geometry that fingers
+//!    collide with and that edges end on.
+//! 2. **Working grid** ([`rotate`]). The ROI is min-pooled by the integer factor that makes one sample
+//!    about `working_resolution` metres at the objects' median depth. Nearest reading per block:
+//!    obstacles never vanish. The cost then follows the objects' size in metres, not the sensor's
+//!    pixel count.
+//! 3. **Per direction** `k * angle_step` in [0, 180), in parallel ([`angle`]): rotate the grid
+//!    (nearest neighbour: holes and discontinuities stay sharp) so the closing line is +x; horizontal
+//!    depth differences give left-finger edges (far -> near) and right-finger edges (near -> far) with
+//!    their settled top and bottom ([`edges`]); an edge is an insertion candidate when its near side
+//!    is an object, it is at least `min_convex_height` tall, and a finger lowered to
+//!    `z_top + insertion_depth` beside it hits no reading (a sliding-window min makes this one lookup
+//!    per edge, [`window`], [`insertion`]); its contact edge's linearity over the finger width is
+//!    measured ([`score`]); left and right candidates on one row pair up into grasps ([`pairing`]).
+//! 4. **Priority ordering.** Each candidate's normalised proximity (nearness of its top to the camera
+//!    among the frame's candidates), convex height (1 from twice the insertion depth up) and linearity make
+//!    a weighted mean, the score; candidates within `merge_radius` and `merge_angle_deg` of a better
+//!    one merge into it ([`merge`]); the rest are ranked by score.
+//!
+//! Output geometry (DESIGN.md section 2): `u, v` = midway between the two contacts in the original
+//! image; `position` = that pixel deprojected at the finger-tip depth `z_tip = min(min(z_top_L,
+//! z_top_R) + insertion_depth, min(z_bottom_L, z_bottom_R))`, where the fingers close; `z_top` =
+//! `max(z_top_L, z_top_R)`, the top of the convex portion both fingers grip; `angle` = the closing
+//! line in the original image from +u toward +v, in [0, pi); `object_width` = the distance between
+//! the contacts at `z_tip`; `opening_width` = the hand width used (the smallest supported one >=
+//! `object_width + clearance`).
+//!
+//! Assumes square pixels (fx close to fy): the rotation is done in pixel space.
+
+pub mod angle;
+pub mod edges;
+pub mod insertion;
+pub mod merge;
+pub mod pairing;
+pub mod params;
+pub mod rotate;
+pub mod score;
+pub mod window;
+
+pub use angle::AngleStats;
+pub use params::TwoFingerParams;
+
+use rayon::prelude::*;
+use serde::Serialize;
+
+use crate::depth::{DepthMap, Intrinsics, Mask};
+use crate::error::Result;
+use crate::grasp::{ScoreParts, TwoFingerGrasp};
+use crate::params::Tunable;
+use angle::{process_angle, AngleGrasp, AngleWorkspace, FrameGeometry};
+use edges::EdgeConfig;
+use insertion::FingerFootprint;
+use pairing::PairConfig;
+use rotate::WorkingGrid;
+use score::{weighted_score, Normaliser};
+
+/// What [`detect`] found in one depth map.
+#[derive(Clone, Debug, Default, Serialize)]
+pub struct TwoFingerDetection {
+    /// All kept grasps, merged and ranked (rank 1 = best); the caller truncates to its `--top`.
+    pub grasps: Vec<TwoFingerGrasp>,
+    /// For each grasp (same order), how many raw candidates (rows, neighbouring angles) merged into
+    /// it, itself included: a grasp found on many rows and angles is a robust one.
+    pub support: Vec<usize>,
+    /// Counts per searched direction: edges, insertion candidates per finger, pairs (paper Fig. 3).
+    pub per_angle: Vec<AngleStats>,
+    /// Number of grasp candidates before merging.
+    pub candidates_before_merge: usize,
+    /// The region and resolution actually processed (`None` when there was no object pixel).
+    pub working: Option<WorkingInfo>,
+}
+
+/// The processed region and its resolution.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+pub struct WorkingInfo {
+    /// ROI in original pixels, `[u0, v0, u1, v1]` (inclusive-exclusive).
+    pub roi: [usize; 4],
+    /// Pooling factor: original pixels per working sample along each axis.
+    pub scale: usize,
+    /// Size of one working sample (metres) at the objects' median depth.
+    pub metres_per_sample: f64,
+    /// Finger footprint at the smallest gap, in samples: columns along the closing line.
+    pub finger_span: usize,
+    /// Finger footprint in samples: rows on each side of the contact row.
+    pub finger_half_width: usize,
+}
+
+/// Finds two-finger grasps in `depth` (metres, `NaN` = no reading; the full map).
+///
+/// `objects` marks the pixels that are objects (from the workspace: background subtraction, floor
+/// removal, ROI); `None` = every pixel with a reading. A grasp's centre lies on an object pixel and
+/// both contacts are on edges whose near side is an object pixel. Errors: invalid `params` (naming
+/// the key), invalid intrinsics, or sizes that do not match the depth map.
+pub fn detect(
+    depth: &DepthMap,
+    intrinsics: &Intrinsics,
+    objects: Option<&Mask>,
+    params: &TwoFingerParams,
+) -> Result<TwoFingerDetection> {
+    params.validate()?;
+    intrinsics.validate()?;
+    intrinsics.check_size(depth.width(), depth.height())?;
+    if let Some(m) = objects {
+        m.check_size(depth.width(), depth.height(), "object mask vs depth image")?;
+    }
+    let Some(frame) = FrameDepths::measure(depth, objects) else {
+        return Ok(TwoFingerDetection::default());
+    };
+
+    // Working resolution and ROI.
+    let focal = 0.5 * (intrinsics.fx + intrinsics.fy);
+    let scale = if params.working_resolution > 0.0 {
+        ((params.working_resolution * focal / frame.median) + 1e-9).floor().max(1.0) as usize
+    } else {
+        1
+    };
+    let reach_m = params.max_opening / 2.0 + params.finger_thickness;
+    let margin_m = reach_m + params.finger_width / 2.0 + params.edge_settle + params.max_hole;
+    let margin = (margin_m * focal / frame.nearest).ceil() as usize + scale;
+    let (u0, v0, u1, v1) = frame.bbox;
+    let roi = (
+        u0.saturating_sub(margin),
+        v0.saturating_sub(margin),
+        (u1 + margin).min(depth.width()),
+        (v1 + margin).min(depth.height()),
+    );
+    let grid = WorkingGrid::pool(depth, objects, roi, scale);
+
+    // Sizes in working samples. The finger footprint is taken at the near end of the objects' depths
+    // (more samples per metre: a larger, conservative footprint); the pair check at the snapped
+    // opening recomputes it at each pair's own depth.
+    let wfocal = focal / scale as f64;
+    let at = |metres: f64, z: f64| metres * wfocal / z;
+    let footprint =
+        FingerFootprint::new(params.finger_width, params.clearance, params.finger_thickness, frame.near / wfocal);
+    let geom = FrameGeometry {
+        focal: wfocal,
+        footprint,
+        edge: EdgeConfig {
+            strong: params.edge_threshold as f32,
+            weak: 0.5 * params.edge_threshold as f32,
+            settle: at(params.edge_settle, frame.median).round() as usize,
+            max_gap: at(params.max_hole, frame.median).floor() as usize,
+        },
+        reach_cap: (at(reach_m, frame.nearest).ceil() as usize).max(footprint.span),
+        linearity_search: footprint.half_width as f32 + 1.0,
+        pair: PairConfig { focal: wfocal, max_span: at(params.max_opening, frame.nearest) as f32 + 1.0 },
+    };
+
+    // One contiguous run of directions per worker thread, so that each allocates its workspace once.
+    let angles = params.angles();
+    let per_thread = angles.len().div_ceil(rayon::current_num_threads().max(1));
+    let results: Vec<(Vec<AngleGrasp>, AngleStats)> = angles
+        .par_iter()
+        .with_min_len(per_thread)
+        .map_init(AngleWorkspace::default, |ws, &theta| process_angle(theta, &grid, intrinsics, &geom, params, ws))
+        .collect();
+    let per_angle: Vec<AngleStats> = results.iter().map(|r| r.1).collect();
+    let raw: Vec<AngleGrasp> = results.into_iter().flat_map(|r| r.0).collect();
+
+    // Priority ordering: normalise, score, merge, rank.
+    // A convex portion twice the insertion depth grips the whole finger depth with as much again to spare.
+    let norm = Normaliser::new(raw.iter().map(|g| g.pair.z_top as f64), 2.0 * params.insertion_depth);
+    let weights = [params.weight_proximity, params.weight_height, params.weight_linearity];
+    let scored: Vec<(f64, ScoreParts)> = raw
+        .iter()
+        .map(|g| {
+            let parts = ScoreParts {
+                proximity: norm.proximity(g.pair.z_top as f64),
+                height: norm.height(g.pair.convex_height as f64),
+                linearity: g.pair.linearity as f64,
+            };
+            (weighted_score([parts.proximity, parts.height, parts.linearity], weights), parts)
+        })
+        .collect();
+    let mut order: Vec<usize> = (0..raw.len()).collect();
+    // Stable: ties keep the (deterministic) angle-then-row order.
+    order.sort_by(|&a, &b| scored[b].0.total_cmp(&scored[a].0));
+    let candidates: Vec<([f64; 3], f64)> = order.iter().map(|&i| (raw[i].position, raw[i].angle)).collect();
+    let kept = merge::merge(&candidates, params.merge_radius, params.merge_angle_deg.to_radians());
+
+    let mut grasps = Vec::with_capacity(kept.len().min(params.max_candidates));
+    let mut support = Vec::with_capacity(grasps.capacity());
+    for (k, count) in kept {
+        let i = order[k];
+        let (g, (score, parts)) = (&raw[i], scored[i]);
+        let grasp = TwoFingerGrasp {
+            rank: grasps.len() + 1,
+            u: g.u,
+            v: g.v,
+            position: g.position,
+            score,
+            angle: g.angle,
+            opening_width: g.pair.opening,
+            convex_height: g.pair.convex_height as f64,
+            linearity: g.pair.linearity as f64,
+            object_width: g.pair.object_width,
+            z_top: g.pair.z_top as f64,
+            score_parts: parts,
+        };
+        // Every field comes from readings that exist; this is a guard, never expected to trigger.
+        if !all_finite(&grasp) {
+            debug_assert!(false, "non-finite grasp {grasp:?}");
+            continue;
+        }
+        grasps.push(grasp);
+        support.push(count);
+        if grasps.len() >= params.max_candidates {
+            break;
+        }
+    }
+    Ok(TwoFingerDetection {
+        grasps,
+        support,
+        per_angle,
+        candidates_before_merge: raw.len(),
+        working: Some(WorkingInfo {
+            roi: [roi.0, roi.1, roi.2, roi.3],
+            scale,
+            metres_per_sample: frame.median / wfocal,
+            finger_span: footprint.span,
+            finger_half_width: footprint.half_width,
+        }),
+    })
+}
+
+fn all_finite(g: &TwoFingerGrasp) -> bool {
+    let p = &g.score_parts;
+    [g.u, g.v, g.score, g.angle, g.opening_width, g.convex_height, g.linearity, g.object_width, g.z_top]
+        .iter()
+        .chain(&g.position)
+        .chain(&[p.proximity, p.height, p.linearity])
+        .all(|x| x.is_finite())
+}
+
+/// Where the objects are and how far: the bounding box of object pixels with a reading and robust
+/// statistics of their depth (from a regular subsample).
+struct FrameDepths {
+    bbox: (usize, usize, usize, usize),
+    /// Nearest sampled object depth: bounds on search spans (cost only, never safety).
+    nearest: f64,
+    /// 1st percentile of object depth: the conservative depth for the finger footprint (robust to
+    /// a stray near reading, which would otherwise inflate the footprint and refuse every grasp).
+    near: f64,
+    /// Median object depth: sets the working resolution.
+    median: f64,
+}
+
+impl FrameDepths {
+    fn measure(depth: &DepthMap, objects: Option<&Mask>) -> Option<Self> {
+        const STRIDE: usize = 4;
+        let w = depth.width();
+        let rows: Vec<(usize, usize, Vec<f32>)> = (0..depth.height())
+            .into_par_iter()
+            .map(|v| {
+                let row = depth.row(v);
+                let (mut lo, mut hi, mut sample) = (usize::MAX, 0, Vec::new());
+                for (u, &z) in row.iter().enumerate() {
+                    if z.is_nan() || !objects.is_none_or(|m| m.at(u, v)) {
+                        continue;
+                    }
+                    lo = lo.min(u);
+                    hi = u + 1;
+                    if (u + v) % STRIDE == 0 {
+                        sample.push(z);
+                    }
+                }
+                (lo, hi, sample)
+            })
+            .collect();
+        let (mut u0, mut v0, mut u1, mut v1) = (usize::MAX, usize::MAX, 0, 0);
+        let mut sample = Vec::new();
+        for (v, (lo, hi, s)) in rows.into_iter().enumerate() {
+            if lo == usize::MAX {
+                continue;
+            }
+            u0 = u0.min(lo);
+            u1 = u1.max(hi);
+            v0 = v0.min(v);
+            v1 = v + 1;
+            sample.extend(s);
+        }
+        if u0 == usize::MAX {
+            return None;
+        }
+        if sample.is_empty() {
+            // Fewer object pixels than the stride: take them all.
+            for v in v0..v1 {
+                for u in u0..u1.min(w) {
+                    let z = depth.at(u, v);
+                    if !z.is_nan() && objects.is_none_or(|m| m.at(u, v)) {
+                        sample.push(z);
+                    }
+                }
+            }
+        }
+        let mut pick = |q: f64| {
+            let i = ((sample.len() - 1) as f64 * q).round() as usize;
+            *sample.select_nth_unstable_by(i, f32::total_cmp).1 as f64
+        };
+        let (nearest, near, median) = (pick(0.0), pick(0.01), pick(0.5));
+        Some(FrameDepths { bbox: (u0, v0, u1, v1), nearest, near, median })
+    }
+}

@@ -1,1 +1,229 @@
-//! The grasp judge (in progress).
+//! The grasp judge: decides whether a grasp would succeed against the scene's TRUE geometry (the
+//! bodies the simulator placed), never against the noisy depth map the estimator saw.
+//!
+//! - [`judge_two_finger`]: the fingers descend along the camera axis without collision, close along
+//!   the grasp's line onto one object, the contact normals lie inside the friction cone, the object
+//!   is not pinned, and friction holds the object's weight and its gravity torque about the grip axis.
+//! - [`judge_suction`]: the tool reaches the surface without collision, the approach is within a
+//!   limit of the true normal, the cup's rim lies on one object and in one plane within the seal
+//!   tolerance (SuctionNet's seal score), the object is not pinned, and the seal holds the weight and
+//!   the gravity torque about the contact (SuctionNet's wrench score).
+//! - [`labels`]: the weaker checks possible on real frames that have only instance masks or suction
+//!   labels.
+//!
+//! Every failure carries its [`FailureReason`]. The world frame is the scene's: z up, gravity along -z.
+
+mod labels;
+mod query;
+mod reason;
+mod suction;
+mod two_finger;
+
+use parry3d::math::Vector;
+use parry3d::query::contact;
+use serde::{Deserialize, Serialize};
+
+use crate::error::{Error, Result};
+use crate::sim::scene::ENVIRONMENT;
+
+pub use labels::{judge_suction_labels, judge_suction_mask, judge_two_finger_mask};
+pub use reason::FailureReason;
+pub use suction::judge_suction;
+pub use two_finger::judge_two_finger;
+
+use query::SceneQuery;
+
+/// The robot the judge simulates. Lengths in metres, angles in degrees, forces in newtons.
+///
+/// The defaults are a realistic cell: a parallel gripper with 10 mm wide, 8 mm thick, 40 mm long
+/// fingers squeezing with 20 N; a 20 mm bellows cup at 60 kPa vacuum on a 24 mm tool shaft.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct JudgeParams {
+    /// Friction coefficient finger / object for bodies without [`crate::sim::ObjectProps`].
+    pub default_friction: f64,
+    /// Density (kg/m^3) giving the mass of bodies without props.
+    pub default_density: f64,
+    /// Finger extent across the closing line (m).
+    pub finger_width: f64,
+    /// Finger extent along the closing line (m).
+    pub finger_thickness: f64,
+    /// Finger length from the tip toward the palm (m): the part that can collide while descending.
+    pub finger_length: f64,
+    /// Gripping force of each finger (N).
+    pub grip_force: f64,
+    /// Radius of the contact patch a finger pad makes (m); torsional friction ~ 2/3 mu F r per pad.
+    pub contact_patch_radius: f64,
+    /// Suction cup radius (m).
+    pub cup_radius: f64,
+    /// Height of the cup (bellows) between the rim and the tool shaft (m).
+    pub cup_height: f64,
+    /// Largest deviation of the rim from its best-fit plane that still seals (m). Default 0.5 mm: about
+    /// what a silicone lip conforms to; the synthetic plastic parts' 1-2 mm grooves exceed it.
+    pub seal_tolerance: f64,
+    /// Number of points sampled on the rim.
+    pub rim_samples: usize,
+    /// Largest angle between the approach and the true surface normal the cup tolerates (deg).
+    pub max_approach_deviation_deg: f64,
+    /// Vacuum (pressure difference, Pa); the seal force is vacuum x cup area.
+    pub vacuum_pressure: f64,
+    /// Radius of the tool shaft behind the cup (m).
+    pub tool_radius: f64,
+    /// Length of the tool shaft (m).
+    pub tool_length: f64,
+    /// Gravitational acceleration (m/s^2).
+    pub gravity: f64,
+    /// Loads are multiplied by this before they are compared with what grip or seal holds.
+    pub safety_factor: f64,
+    /// Position tolerance of the robot (m): the fingers stop this short of the planned depth, and
+    /// touching within it is not a collision.
+    pub position_tolerance: f64,
+    /// Whether an object with another resting on it counts as a failure ([`FailureReason::Pinned`]).
+    pub check_pinned: bool,
+    /// A neighbour touching the target counts as resting on it when the contact normal is within this
+    /// angle of vertical (deg).
+    pub pinned_normal_deg: f64,
+    /// How far the target is lifted when looking for neighbours that block it (m).
+    pub lift_height: f64,
+}
+
+impl Default for JudgeParams {
+    fn default() -> Self {
+        JudgeParams {
+            default_friction: 0.5,
+            default_density: 600.0,
+            finger_width: 0.010,
+            finger_thickness: 0.008,
+            finger_length: 0.040,
+            grip_force: 20.0,
+            contact_patch_radius: 0.005,
+            cup_radius: 0.010,
+            cup_height: 0.015,
+            seal_tolerance: 0.0005,
+            rim_samples: 48,
+            max_approach_deviation_deg: 20.0,
+            vacuum_pressure: 60_000.0,
+            tool_radius: 0.012,
+            tool_length: 0.12,
+            gravity: 9.81,
+            safety_factor: 1.25,
+            position_tolerance: 0.001,
+            check_pinned: true,
+            pinned_normal_deg: 45.0,
+            lift_height: 0.02,
+        }
+    }
+}
+
+impl JudgeParams {
+    /// Checks that every length, force and count is finite and in a physical range; the error names
+    /// the `judge.<field>` key.
+    pub fn validate(&self) -> Result<()> {
+        let positive = [
+            ("default_friction", self.default_friction),
+            ("default_density", self.default_density),
+            ("finger_width", self.finger_width),
+            ("finger_thickness", self.finger_thickness),
+            ("finger_length", self.finger_length),
+            ("grip_force", self.grip_force),
+            ("contact_patch_radius", self.contact_patch_radius),
+            ("cup_radius", self.cup_radius),
+            ("seal_tolerance", self.seal_tolerance),
+            ("vacuum_pressure", self.vacuum_pressure),
+            ("tool_radius", self.tool_radius),
+            ("tool_length", self.tool_length),
+            ("gravity", self.gravity),
+            ("safety_factor", self.safety_factor),
+        ];
+        for (name, x) in positive {
+            if !(x.is_finite() && x > 0.0) {
+                return Err(Error::param(format!("judge.{name}"), format!("must be finite and > 0, got {x}")));
+            }
+        }
+        let non_negative = [
+            ("cup_height", self.cup_height),
+            ("position_tolerance", self.position_tolerance),
+            ("lift_height", self.lift_height),
+        ];
+        for (name, x) in non_negative {
+            if !(x.is_finite() && x >= 0.0) {
+                return Err(Error::param(format!("judge.{name}"), format!("must be finite and >= 0, got {x}")));
+            }
+        }
+        for (name, x) in [
+            ("max_approach_deviation_deg", self.max_approach_deviation_deg),
+            ("pinned_normal_deg", self.pinned_normal_deg),
+        ] {
+            if !(x.is_finite() && (0.0..=90.0).contains(&x)) {
+                return Err(Error::param(format!("judge.{name}"), format!("must be in [0, 90], got {x}")));
+            }
+        }
+        if self.rim_samples < 8 {
+            return Err(Error::param("judge.rim_samples", format!("must be >= 8, got {}", self.rim_samples)));
+        }
+        Ok(())
+    }
+}
+
+/// The outcome of one grasp.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub struct Verdict {
+    /// Whether the object would be lifted out of the bin.
+    pub success: bool,
+    /// Why not, when `success` is false (always `Some` then, `None` on success).
+    pub reason: Option<FailureReason>,
+    /// The object picked on success; on failure the object the grasp acted on, when there is one
+    /// (e.g. the one that slipped), else `None`.
+    pub object: Option<u32>,
+}
+
+impl Verdict {
+    /// A successful pick of `object`.
+    pub fn success(object: u32) -> Verdict {
+        Verdict { success: true, reason: None, object: Some(object) }
+    }
+
+    /// A failure for `reason`, acting on `object` if known.
+    pub fn failure(reason: FailureReason, object: Option<u32>) -> Verdict {
+        Verdict { success: false, reason: Some(reason), object }
+    }
+}
+
+/// World up (the scene convention: z up, gravity along -z).
+const UP: Vector = Vector::Z;
+
+/// Whether the object at body `index` is pinned: another object rests on it (touches it with a
+/// contact normal within `pinned_normal_deg` of vertical, on its upper side), or lies in the way of
+/// lifting it straight up by `lift_height`. Neighbours touching it from the side do not pin it.
+pub(crate) fn is_pinned(q: &SceneQuery, index: usize, p: &JudgeParams) -> bool {
+    let target = q.body(index);
+    let touch = (p.position_tolerance as f32).max(1e-4) * 2.0;
+    let cos_limit = (p.pinned_normal_deg as f32).to_radians().cos();
+    let mut side_neighbours = Vec::new();
+    for (j, other) in q.scene.bodies.iter().enumerate() {
+        if j == index || other.id == ENVIRONMENT || other.id == target.id {
+            continue;
+        }
+        match contact(&target.pose, target.shape.as_ref(), &other.pose, other.shape.as_ref(), touch) {
+            Ok(Some(c)) => {
+                // normal1 points from the target toward the neighbour (world frame).
+                if c.normal1.dot(UP) >= cos_limit {
+                    return true;
+                }
+                side_neighbours.push(j);
+            }
+            Ok(None) => {}
+            // Pairs parry cannot put in contact are left to the lift test below.
+            Err(_) => {}
+        }
+    }
+    if p.lift_height <= 0.0 {
+        return false;
+    }
+    // A neighbour that does not touch the target but overhangs it blocks the lift.
+    let lift = p.lift_height as f32;
+    q.cast_shape(target.shape.as_ref(), &target.pose, UP, lift, |j| {
+        j == index || q.body(j).id == ENVIRONMENT || q.body(j).id == target.id || side_neighbours.contains(&j)
+    })
+    .is_some()
+}

@@ -1,0 +1,146 @@
+"""Type stubs of the grasptune Python API (see README.md)."""
+
+from os import PathLike
+from typing import Any, Dict, List, Mapping, Optional, Protocol, Sequence, Tuple, TypedDict, Union
+
+import numpy as np
+import numpy.typing as npt
+
+_Path = Union[str, PathLike[str]]
+__version__: str
+
+class GrasptuneError(ValueError):
+    """An error reported by the library (bad file, bad parameter, size mismatch ...)."""
+
+class _IntrinsicsLike(Protocol):
+    fx: float
+    fy: float
+    cx: float
+    cy: float
+
+IntrinsicsLike = Union[Mapping[str, float], _IntrinsicsLike]
+
+class ParamSpec(TypedDict):
+    name: str
+    type: str  # "float" | "int" | "categorical"
+    low: Optional[float]
+    high: Optional[float]
+    log: bool
+    choices: Optional[List[str]]
+    default: Union[float, int, str]
+    unit: str
+    doc: str
+
+def load_depth(path: _Path, depth_scale: float = 0.001) -> npt.NDArray[np.float32]:
+    """Depth image (16-bit PNG, f32 TIFF, NPY, PFM) as float32 (H, W) metres; NaN = no reading."""
+
+def detect_two_finger(
+    depth: npt.ArrayLike,
+    intrinsics: IntrinsicsLike,
+    config: Optional[_Path] = None,
+    mask: Optional[npt.ArrayLike] = None,
+    *,
+    as_array: bool = False,
+    roi: Optional[Tuple[int, int, int, int]] = None,
+    min_depth: Optional[float] = None,
+    max_depth: Optional[float] = None,
+    top: Optional[int] = None,
+    **overrides: Any,
+) -> Any:
+    """Two-finger grasps, best first: list of dicts (rank, u, v, position, score, angle, opening_width,
+    convex_height, linearity, ...), or a structured array with ``as_array=True``."""
+
+def detect_suction(
+    depth: npt.ArrayLike,
+    intrinsics: IntrinsicsLike,
+    config: Optional[_Path] = None,
+    mask: Optional[npt.ArrayLike] = None,
+    *,
+    as_array: bool = False,
+    roi: Optional[Tuple[int, int, int, int]] = None,
+    min_depth: Optional[float] = None,
+    max_depth: Optional[float] = None,
+    top: Optional[int] = None,
+    **overrides: Any,
+) -> Any:
+    """Suction grasps, best first: list of dicts (rank, u, v, position, score, approach, region, area,
+    ...), or a structured array with ``as_array=True``."""
+
+def grasps_to_structured(grasps: Sequence[Dict[str, Any]], hand: Optional[str] = None) -> np.ndarray: ...
+def search_space(hand: str) -> List[ParamSpec]: ...
+def default_params(hand: str, config: Optional[_Path] = None) -> Dict[str, Any]: ...
+def object_types() -> Dict[str, str]: ...
+
+class Dataset:
+    def __init__(self, path: _Path) -> None: ...
+    def __len__(self) -> int: ...
+    def __getitem__(self, index: int) -> Dict[str, Any]:
+        """{name, depth (float32 HxW), intrinsics (dict), instances (uint16 HxW or None), clean_depth}"""
+    @property
+    def path(self) -> str: ...
+    @property
+    def names(self) -> List[str]: ...
+
+def synth(object: str, scenes: int, out: _Path, seed: int = 0, objects: Optional[int] = None) -> Dataset: ...
+
+class Evaluator:
+    def __init__(
+        self,
+        source: str,
+        hand: Optional[str] = None,
+        *,
+        n_scenes: int = 40,
+        scene_seed: int = 0,
+        objects: Optional[int] = None,
+        seed: int = 0,
+        objective: str = "top1",
+    ) -> None: ...
+    def __len__(self) -> int: ...
+    @property
+    def hand(self) -> str: ...
+    @property
+    def names(self) -> List[str]: ...
+    def evaluate(
+        self,
+        params: Optional[Dict[str, Any]] = None,
+        scenes: Optional[List[int]] = None,
+        config: Optional[_Path] = None,
+        parallel: bool = True,
+    ) -> Dict[str, Any]: ...
+    def evaluate_scene(
+        self, index: int, params: Optional[Dict[str, Any]] = None, config: Optional[_Path] = None
+    ) -> Dict[str, Any]: ...
+
+def evaluate(
+    source: str,
+    hand: Optional[str] = None,
+    params: Optional[Dict[str, Any]] = None,
+    scenes: Optional[List[int]] = None,
+    seed: int = 0,
+    *,
+    n_scenes: int = 40,
+    scene_seed: int = 0,
+    objects: Optional[int] = None,
+    objective: str = "top1",
+    config: Optional[_Path] = None,
+) -> Dict[str, Any]: ...
+
+def tune(
+    object: Optional[str] = None,
+    hand: Optional[str] = None,
+    *,
+    dataset: Optional[_Path] = None,
+    trials: int = 40,
+    sampler: str = "default",
+    seed: int = 0,
+    out: _Path = "reports/tune",
+    jobs: int = 2,
+    n_scenes: int = 40,
+    scene_seed: int = 0,
+    objects: Optional[int] = None,
+    resume: bool = False,
+    racing: bool = True,
+    test_fraction: float = 0.25,
+    max_scene_evals: Optional[int] = None,
+    max_ms_per_frame: Optional[float] = None,
+) -> Dict[str, Any]: ...

@@ -1,0 +1,104 @@
+//! `grasptune detect`: one frame in, ranked grasps out (JSON on stdout, or --output JSON/CSV, and an
+//! optional overlay PNG).
+
+use std::path::PathBuf;
+use std::time::Instant;
+
+use clap::Args;
+use grasptune::config::Config;
+use grasptune::error::{Error, Result};
+use grasptune::report::output::{to_json, write_output, DetectOutput};
+use grasptune::report::overlay::{save_png, suction_overlay, two_finger_overlay, FingerShape};
+use grasptune::sim::Hand;
+use grasptune::{suction, two_finger};
+
+use super::input::{FrameArgs, WorkspaceArgs};
+
+/// Flags of `detect`.
+#[derive(Args, Debug)]
+pub struct DetectArgs {
+    /// Which hand to plan for.
+    #[arg(long, value_name = "two-finger|suction")]
+    pub hand: Hand,
+    #[command(flatten)]
+    pub frame: FrameArgs,
+    #[command(flatten)]
+    pub workspace: WorkspaceArgs,
+    /// Parameter file (TOML with [two_finger] and/or [suction] tables), e.g. one exported by `tune`.
+    #[arg(long, value_name = "FILE.toml")]
+    pub config: Option<PathBuf>,
+    /// Keep the N best grasps.
+    #[arg(long, default_value_t = 10, value_name = "N")]
+    pub top: usize,
+    /// Write the result here (.json or .csv) instead of printing JSON.
+    #[arg(long, value_name = "FILE")]
+    pub output: Option<PathBuf>,
+    /// Also draw the grasps over the colourised depth into this PNG.
+    #[arg(long, value_name = "FILE.png")]
+    pub overlay: Option<PathBuf>,
+}
+
+/// Runs `detect`. Nothing is written unless everything before it succeeded.
+pub fn run(args: DetectArgs) -> Result<()> {
+    if args.top == 0 {
+        return Err(Error::param("--top", "must be at least 1"));
+    }
+    if let Some(p) = &args.overlay {
+        if p.extension().and_then(|e| e.to_str()).map(str::to_ascii_lowercase).as_deref() != Some("png") {
+            return Err(Error::param("--overlay", format!("{}: expected a .png file", p.display())));
+        }
+    }
+    let config = match &args.config {
+        Some(p) => Config::load(p)?,
+        None => Config::default(),
+    };
+    let (depth, k) = args.frame.load()?;
+    let workspace = args.workspace.build(&args.frame, &depth)?;
+
+    let start = Instant::now();
+    let objects = workspace.object_mask(&depth, &k)?;
+    match args.hand {
+        Hand::TwoFinger => {
+            let p = &config.two_finger;
+            let mut det = two_finger::detect(&depth, &k, Some(&objects), p)?;
+            det.grasps.truncate(args.top);
+            let elapsed = start.elapsed().as_secs_f64() * 1e3;
+            let overlay = args.overlay.as_ref().map(|_| {
+                let finger = FingerShape { width: p.finger_width, thickness: p.finger_thickness };
+                two_finger_overlay(&depth, &k, Some(&objects), &det.grasps, finger)
+            });
+            let out = DetectOutput::new(args.hand, depth.width(), depth.height(), elapsed, det.grasps);
+            emit(&out, args.output.as_ref(), overlay, args.overlay.as_ref())
+        }
+        Hand::Suction => {
+            let p = &config.suction;
+            let mut det = suction::detect(&depth, &k, Some(&objects), p)?;
+            det.grasps.truncate(args.top);
+            let elapsed = start.elapsed().as_secs_f64() * 1e3;
+            let overlay = args
+                .overlay
+                .as_ref()
+                .map(|_| suction_overlay(&depth, &k, Some(&objects), &det.regions, &det.grasps, p.cup_radius));
+            let out = DetectOutput::new(args.hand, depth.width(), depth.height(), elapsed, det.grasps);
+            emit(&out, args.output.as_ref(), overlay, args.overlay.as_ref())
+        }
+    }
+}
+
+fn emit<G: serde::Serialize + grasptune::report::output::CsvRow>(
+    out: &DetectOutput<G>,
+    output: Option<&PathBuf>,
+    overlay: Option<image::RgbImage>,
+    overlay_path: Option<&PathBuf>,
+) -> Result<()> {
+    if let (Some(img), Some(path)) = (overlay, overlay_path) {
+        save_png(&img, path)?;
+    }
+    match output {
+        Some(path) => write_output(out, path),
+        None => {
+            println!("{}", to_json(out));
+            Ok(())
+        }
+    }
+}

@@ -1,0 +1,138 @@
+//! Flags shared by the commands that read a depth frame: the depth file, its intrinsics and the
+//! workspace (ROI, mask, depth range, background, floor).
+
+use std::path::PathBuf;
+
+use clap::Args;
+use grasptune::depth::{
+    intrinsics_from_flags, read_depth, read_intrinsics, read_mask, DepthMap, FloorRemoval, Intrinsics, ReadOptions,
+    Workspace,
+};
+use grasptune::{Error, Result};
+
+/// A depth frame on disk and how to read it.
+#[derive(Args, Debug, Clone)]
+pub struct FrameArgs {
+    /// Depth image: 16-bit PNG, f32 TIFF, NPY or PFM.
+    #[arg(long, value_name = "FILE")]
+    pub depth: PathBuf,
+    /// Intrinsics: project JSON, ROS CameraInfo YAML, Open3D JSON or a 3x3 K text file.
+    #[arg(long, value_name = "FILE")]
+    pub intrinsics: Option<PathBuf>,
+    /// Metres per unit of a 16-bit PNG / NPY (0.001 = millimetres; the ARC frames use 0.0001).
+    #[arg(long, default_value_t = 0.001, value_name = "S")]
+    pub depth_scale: f64,
+    /// Focal length along u (pixels), when no intrinsics file is given.
+    #[arg(long)]
+    pub fx: Option<f64>,
+    /// Focal length along v (pixels).
+    #[arg(long)]
+    pub fy: Option<f64>,
+    /// Principal point u (pixels).
+    #[arg(long)]
+    pub cx: Option<f64>,
+    /// Principal point v (pixels).
+    #[arg(long)]
+    pub cy: Option<f64>,
+    /// Refuse images whose header announces more pixels than this (before decoding).
+    #[arg(long, default_value_t = ReadOptions::default().max_pixels, value_name = "N")]
+    pub max_pixels: u64,
+}
+
+impl FrameArgs {
+    /// Reads the depth image and its intrinsics (sizes checked against each other).
+    pub fn load(&self) -> Result<(DepthMap, Intrinsics)> {
+        let opts = ReadOptions { depth_scale: self.depth_scale, max_pixels: self.max_pixels };
+        opts.validate()?;
+        let depth = read_depth(&self.depth, &opts)?;
+        let size = (depth.width(), depth.height());
+        let k = match &self.intrinsics {
+            Some(path) => {
+                if self.fx.is_some() || self.fy.is_some() || self.cx.is_some() || self.cy.is_some() {
+                    return Err(Error::Usage("give either --intrinsics or --fx/--fy/--cx/--cy, not both".into()));
+                }
+                read_intrinsics(path, Some(size))?
+            }
+            None => intrinsics_from_flags(self.fx, self.fy, self.cx, self.cy, size)?,
+        };
+        k.check_size(size.0, size.1)?;
+        Ok((depth, k))
+    }
+}
+
+/// Parses `U0,V0,U1,V1`.
+fn parse_roi(s: &str) -> std::result::Result<[usize; 4], String> {
+    let parts: Vec<&str> = s.split(',').map(str::trim).collect();
+    if parts.len() != 4 {
+        return Err(format!("expected U0,V0,U1,V1 (four integers), got `{s}`"));
+    }
+    let mut roi = [0usize; 4];
+    for (r, p) in roi.iter_mut().zip(&parts) {
+        *r = p.parse().map_err(|_| format!("`{p}` is not a non-negative integer"))?;
+    }
+    Ok(roi)
+}
+
+/// Which pixels are objects: the workspace flags.
+#[derive(Args, Debug, Clone)]
+pub struct WorkspaceArgs {
+    /// Region of interest in pixels, end exclusive.
+    #[arg(long, value_name = "U0,V0,U1,V1", value_parser = parse_roi)]
+    pub roi: Option<[usize; 4]>,
+    /// PNG mask of the same size: nonzero = may hold objects.
+    #[arg(long, value_name = "FILE")]
+    pub mask: Option<PathBuf>,
+    /// Ignore readings nearer than this (metres).
+    #[arg(long, value_name = "M")]
+    pub min_depth: Option<f32>,
+    /// Ignore readings farther than this (metres).
+    #[arg(long, value_name = "M")]
+    pub max_depth: Option<f32>,
+    /// Depth image of the empty bin, same size and units as --depth.
+    #[arg(long, value_name = "FILE")]
+    pub background: Option<PathBuf>,
+    /// With --background: a pixel is an object where it is nearer than the background by more than M.
+    #[arg(long, default_value_t = 0.02, value_name = "M")]
+    pub background_threshold: f32,
+    /// Find the bin floor as the dominant plane (RANSAC) and treat points within M of it as background.
+    #[arg(long, value_name = "M")]
+    pub remove_floor: Option<f32>,
+    /// Seed of the floor RANSAC.
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+}
+
+impl WorkspaceArgs {
+    /// Builds the workspace for a frame of `depth`'s size, reading the mask and background files.
+    pub fn build(&self, frame: &FrameArgs, depth: &DepthMap) -> Result<Workspace> {
+        let (w, h) = (depth.width(), depth.height());
+        let mask = self.mask.as_ref().map(|p| read_mask(p, w, h)).transpose()?;
+        let background = match &self.background {
+            Some(p) => {
+                let opts = ReadOptions { depth_scale: frame.depth_scale, max_pixels: frame.max_pixels };
+                let bg = read_depth(p, &opts)?;
+                if bg.width() != w || bg.height() != h {
+                    return Err(Error::SizeMismatch {
+                        what: format!("--background {} vs --depth", p.display()),
+                        expected: format!("{w}x{h}"),
+                        got: format!("{}x{}", bg.width(), bg.height()),
+                    });
+                }
+                Some(bg)
+            }
+            None => None,
+        };
+        let floor = self.remove_floor.map(|threshold| FloorRemoval { seed: self.seed, ..FloorRemoval::new(threshold) });
+        let ws = Workspace {
+            roi: self.roi,
+            mask,
+            min_depth: self.min_depth,
+            max_depth: self.max_depth,
+            background,
+            background_threshold: self.background_threshold,
+            floor,
+        };
+        ws.validate(w, h)?;
+        Ok(ws)
+    }
+}

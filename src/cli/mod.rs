@@ -1,0 +1,66 @@
+//! Command-line front end. Each subcommand parses its flags, calls the library and prints; no grasp
+//! logic lives here.
+
+mod detect;
+mod eval;
+mod input;
+mod progress;
+mod synth;
+mod tune;
+
+use std::process::ExitCode;
+
+use clap::{Parser, Subcommand};
+
+/// Model-less grasp point estimation for bin picking, with automatic parameter tuning.
+#[derive(Parser, Debug)]
+#[command(name = "grasptune", version, about, long_about = None)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand, Debug)]
+enum Command {
+    /// Find grasps in one depth image and print them as JSON (or write JSON / CSV / an overlay PNG).
+    Detect(detect::DetectArgs),
+    /// Write a simulated dataset: physics piles of one object type, sensor depth and ground truth.
+    Synth(synth::SynthArgs),
+    /// Score a parameter set on a dataset or on built-in synthetic scenes.
+    Eval(eval::EvalArgs),
+    /// Tune the estimator's parameters per object type and export the config and reports.
+    Tune(tune::TuneArgs),
+}
+
+/// Runs the CLI; returns the process exit status.
+pub fn main() -> ExitCode {
+    let cli = match Cli::try_parse() {
+        Ok(cli) => cli,
+        Err(e) if e.use_stderr() => {
+            // clap's messages carry usage and hints over several lines; the contract is one line.
+            let rendered = e.to_string();
+            let first = rendered.lines().find(|l| !l.trim().is_empty()).unwrap_or("invalid arguments");
+            eprintln!("{} (see --help)", first.trim_end());
+            return ExitCode::from(2);
+        }
+        Err(e) => {
+            // --help and --version.
+            let _ = e.print();
+            return ExitCode::SUCCESS;
+        }
+    };
+    let result = match cli.command {
+        Command::Detect(args) => detect::run(args),
+        Command::Synth(args) => synth::run(args),
+        Command::Eval(args) => eval::run(args),
+        Command::Tune(args) => tune::run(args),
+    };
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            let msg = e.to_string().replace('\n', " ");
+            eprintln!("error: {msg}");
+            ExitCode::FAILURE
+        }
+    }
+}

@@ -1,0 +1,189 @@
+//! `grasptune tune`: search the estimator's parameters against simulated grasp outcomes (or a
+//! dataset), per object type; export the tuned config, trials.csv, summary.csv and plots.
+
+use std::path::PathBuf;
+use std::sync::{Arc, Mutex};
+
+use clap::{Args, ValueEnum};
+use grasptune::objective::{EvalOptions, Objective};
+use grasptune::sim::{Hand, ObjectKind};
+use grasptune::tuning::{run_tune, write_summary_csv, TuneOptions, TuneProgress, TuneSummary};
+use grasptune::{Error, Result};
+use indicatif::ProgressBar;
+
+use super::eval::SourceArgs;
+use super::progress::bar;
+
+/// What each scene is scored by.
+#[derive(Clone, Copy, Debug, ValueEnum)]
+pub enum ObjectiveArg {
+    /// Success of the rank-1 grasp on each scene.
+    Top1,
+    /// Success rate of a bin-clearing episode per scene (slower: physics after every pick).
+    Clearing,
+}
+
+/// Flags of `tune`.
+#[derive(Args, Debug)]
+pub struct TuneArgs {
+    #[command(flatten)]
+    pub source: SourceArgs,
+    /// The hand (default: the paper's hand for the object type / the dataset's hand).
+    #[arg(long, value_name = "two-finger|suction")]
+    pub hand: Option<Hand>,
+    /// Configs to try per object type (pruned ones included).
+    #[arg(long, default_value_t = 40, value_name = "N")]
+    pub trials: usize,
+    /// Optional cap on scene evaluations per object type.
+    #[arg(long, value_name = "N")]
+    pub max_scene_evals: Option<u64>,
+    /// Sampler: default, random, sobol, tpe, cmaes, gp, nelder-mead, pso.
+    #[arg(long, default_value = "default", value_name = "NAME")]
+    pub sampler: String,
+    /// Trials evaluated at once.
+    #[arg(long, default_value_t = 2, value_name = "N")]
+    pub jobs: usize,
+    /// Seed of the split, the sampler and the racing (scenes have --scene-seed).
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    /// Output folder (default: reports/<object>-<hand>/, or reports/ for --object all).
+    #[arg(long, value_name = "DIR")]
+    pub out: Option<PathBuf>,
+    /// Continue a killed run from its journal, without re-running finished trials.
+    #[arg(long)]
+    pub resume: bool,
+    /// What a scene is scored by.
+    #[arg(long, value_enum, default_value_t = ObjectiveArg::Top1)]
+    pub objective: ObjectiveArg,
+    /// Optional constraint: a scene whose detection takes longer than this (ms) scores 0.
+    #[arg(long, value_name = "MS")]
+    pub max_ms_per_frame: Option<f64>,
+    /// Evaluate every trial on every tuning scene (no racing).
+    #[arg(long)]
+    pub no_racing: bool,
+    /// Share of scenes held out for testing (and again for choosing the exported config).
+    #[arg(long, default_value_t = 0.25, value_name = "F")]
+    pub test_fraction: f64,
+    /// Also run bin-clearing episodes on the test scenes for summary.csv.
+    #[arg(long)]
+    pub clearing_report: bool,
+}
+
+/// Runs `tune`.
+pub fn run(args: TuneArgs) -> Result<()> {
+    let kinds: Vec<Option<ObjectKind>> = match args.source.object.as_deref() {
+        Some("all") => ObjectKind::ALL.iter().map(|&k| Some(k)).collect(),
+        Some(name) => vec![Some(name.parse::<ObjectKind>()?)],
+        None => vec![None],
+    };
+    if kinds.len() > 1 && args.hand.is_some() {
+        return Err(Error::Usage("--object all tunes each type with its own hand; drop --hand".into()));
+    }
+    let all = kinds.len() > 1;
+    let root = args.out.clone().unwrap_or_else(|| PathBuf::from("reports"));
+    let mut rows: Vec<TuneSummary> = Vec::new();
+    for kind in kinds {
+        let source = args.source.source(kind)?;
+        let hand = args.hand.or(kind.map(ObjectKind::hand));
+        let name = match (kind, hand) {
+            (Some(k), Some(h)) => format!("{k}-{h}"),
+            _ => "dataset".to_string(),
+        };
+        let out = if all || args.out.is_none() { root.join(&name) } else { root.clone() };
+        let opts = TuneOptions {
+            source,
+            hand,
+            trials: args.trials,
+            max_scene_evals: args.max_scene_evals,
+            sampler: args.sampler.clone(),
+            jobs: args.jobs,
+            seed: args.seed,
+            out: out.clone(),
+            resume: args.resume,
+            racing: !args.no_racing,
+            max_ms_per_frame: args.max_ms_per_frame,
+            test_fraction: args.test_fraction,
+            eval: EvalOptions {
+                objective: match args.objective {
+                    ObjectiveArg::Top1 => Objective::Top1,
+                    ObjectiveArg::Clearing => Objective::Clearing,
+                },
+                seed: args.seed,
+                ..EvalOptions::default()
+            },
+            clearing_report: args.clearing_report,
+        };
+        let pb: Arc<Mutex<Option<ProgressBar>>> = Arc::new(Mutex::new(None));
+        let label = name.clone();
+        let progress = {
+            let pb = pb.clone();
+            Arc::new(move |p: TuneProgress| {
+                let mut slot = pb.lock().expect("progress lock");
+                match p {
+                    TuneProgress::Scenes { done, total } => {
+                        let b = slot.get_or_insert_with(|| bar(total as u64, &format!("{label}: scenes")));
+                        b.set_position(done as u64);
+                    }
+                    TuneProgress::Trials { done, total } => {
+                        if slot
+                            .as_ref()
+                            .is_some_and(|b| b.length() != Some(total as u64) || !b.message().contains("trials"))
+                        {
+                            slot.take().expect("checked").finish_and_clear();
+                        }
+                        let b = slot.get_or_insert_with(|| bar(total as u64, &format!("{label}: trials")));
+                        b.set_position(done as u64);
+                    }
+                    TuneProgress::Reporting => {
+                        if let Some(b) = slot.take() {
+                            b.finish_and_clear();
+                        }
+                    }
+                }
+            })
+        };
+        let summary = run_tune(&opts, progress)?;
+        if let Some(b) = pb.lock().expect("progress lock").take() {
+            b.finish_and_clear();
+        }
+        print_summary(&summary, &out);
+        rows.push(summary);
+    }
+    if all {
+        let path = root.join("summary.csv");
+        write_summary_csv(&path, &rows)?;
+        let mean = |f: fn(&TuneSummary) -> f64, hand: &str| {
+            let v: Vec<f64> = rows.iter().filter(|r| r.hand == hand).map(f).collect();
+            100.0 * v.iter().sum::<f64>() / v.len().max(1) as f64
+        };
+        for hand in ["two-finger", "suction"] {
+            println!(
+                "mean top-1 success on test scenes, {hand}: default {:.1} % -> tuned {:.1} %",
+                mean(|r| r.default_top1_test, hand),
+                mean(|r| r.tuned_top1_test, hand)
+            );
+        }
+        println!("summary of all types: {}", path.display());
+    }
+    Ok(())
+}
+
+fn print_summary(s: &TuneSummary, out: &std::path::Path) {
+    let pct = |x: f64| format!("{:.1} %", 100.0 * x);
+    let what = if s.object.is_empty() { s.hand.clone() } else { format!("{} ({})", s.object, s.hand) };
+    println!(
+        "{what}: test scenes ({}) default {} -> tuned {}; tuning scenes ({}) {} -> {}; {} trials ({} pruned), {} scene evaluations ({} without racing){}",
+        s.test_scenes,
+        pct(s.default_test),
+        pct(s.tuned_test),
+        s.tune_scenes,
+        pct(s.default_tune),
+        pct(s.tuned_tune),
+        s.trials,
+        s.pruned,
+        s.scene_evals,
+        s.scene_evals_unraced,
+        if s.exported_default { "; the default stayed best on the selection scenes and is exported" } else { "" }
+    );
+    println!("  config: {}  reports: {}", s.config, out.display());
+}

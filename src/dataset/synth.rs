@@ -1,0 +1,155 @@
+//! Generating a synthetic dataset: piles of one object type, observed through the sensor model, with
+//! their exact truth, written in the layout of [`super`].
+//!
+//! Scene `i` of a dataset with master seed `S` uses pile seed `mix(S, i, 0)` and sensor seed
+//! `mix(S, i, 1)` (splitmix64 of the three), so any one scene can be regenerated on its own and two
+//! datasets with different master seeds share no scene. Scene files are written before
+//! `dataset.toml`: a killed run leaves a folder that [`super::Dataset::open`] refuses, not a
+//! truncated dataset.
+
+use std::path::Path;
+
+use super::images::{write_depth_png, InstanceMask};
+use super::meta::{DatasetMeta, GeneratorInfo, FORMAT_VERSION};
+use super::truth::TruthRecord;
+use super::{files, Dataset};
+use crate::error::{Error, Result};
+use crate::fsutil::write_atomic;
+use crate::sim::bin::BinSpec;
+use crate::sim::pile::Pile;
+use crate::sim::sensor::SensorModel;
+use crate::sim::shape_desc::PoseDesc;
+use crate::sim::ObjectKind;
+
+/// Everything [`synth_with`] needs.
+#[derive(Clone, Debug)]
+pub struct SynthOptions {
+    /// Object type.
+    pub kind: ObjectKind,
+    /// Number of scenes.
+    pub scenes: usize,
+    /// Objects dropped per scene.
+    pub objects_per_scene: usize,
+    /// Master seed.
+    pub seed: u64,
+    /// The bin, camera and physics.
+    pub bin: BinSpec,
+    /// The sensor model.
+    pub sensor: SensorModel,
+    /// Metres per unit of `depth.png`.
+    pub depth_scale: f32,
+    /// Metres per unit of `clean_depth.png`.
+    pub clean_depth_scale: f32,
+    /// The command line recorded in `dataset.toml` (default: the `grasptune synth` equivalent).
+    pub command: Option<String>,
+}
+
+impl SynthOptions {
+    /// Defaults for everything but the four numbers that define a dataset.
+    pub fn new(kind: ObjectKind, scenes: usize, objects_per_scene: usize, seed: u64) -> SynthOptions {
+        SynthOptions {
+            kind,
+            scenes,
+            objects_per_scene,
+            seed,
+            bin: BinSpec::default(),
+            sensor: SensorModel::default(),
+            depth_scale: 0.001,
+            clean_depth_scale: 0.0001,
+            command: None,
+        }
+    }
+}
+
+/// Scene seed `j` (0 = pile, 1 = sensor) of scene `i` under master seed `seed`.
+pub fn scene_seed(seed: u64, i: usize, j: u64) -> u64 {
+    let mut x = seed ^ (i as u64 + 1).wrapping_mul(0x9E37_79B9_7F4A_7C15) ^ j.wrapping_mul(0xD1B5_4A32_D192_ED03);
+    x = (x ^ (x >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+    x = (x ^ (x >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+    x ^ (x >> 31)
+}
+
+/// Generates `n_scenes` piles of `objects_per_scene` objects of `kind` into the new folder `out`,
+/// with the default bin and sensor, calling `progress(i)` after scene `i` is written.
+pub fn synth(
+    kind: ObjectKind,
+    n_scenes: usize,
+    objects_per_scene: usize,
+    seed: u64,
+    out: &Path,
+    progress: Option<&dyn Fn(usize)>,
+) -> Result<Dataset> {
+    synth_with(&SynthOptions::new(kind, n_scenes, objects_per_scene, seed), out, progress)
+}
+
+/// [`synth`] with every option.
+pub fn synth_with(opts: &SynthOptions, out: &Path, progress: Option<&dyn Fn(usize)>) -> Result<Dataset> {
+    if opts.scenes == 0 || opts.scenes > 10_000 {
+        return Err(Error::param("scenes", format!("{} scenes: must be in 1..=10000", opts.scenes)));
+    }
+    if opts.objects_per_scene == 0 {
+        return Err(Error::param("objects", "at least one object per scene"));
+    }
+    opts.bin.validate()?;
+    opts.sensor.validate()?;
+    let command = opts.command.clone().unwrap_or_else(|| {
+        format!(
+            "grasptune synth --object {} --scenes {} --objects {} --seed {} --out {}",
+            opts.kind,
+            opts.scenes,
+            opts.objects_per_scene,
+            opts.seed,
+            out.display()
+        )
+    });
+    let meta = DatasetMeta {
+        format_version: FORMAT_VERSION,
+        object: Some(opts.kind),
+        hand: opts.kind.hand(),
+        units: "m".into(),
+        depth_scale: opts.depth_scale,
+        clean_depth_scale: Some(opts.clean_depth_scale),
+        intrinsics: Some(opts.bin.intrinsics),
+        camera_pose: Some(PoseDesc::from_pose(&opts.bin.camera().pose)),
+        description: Some(format!(
+            "Simulated bin of {} ({} hand): physics pile, ray-cast depth, structured-light sensor model",
+            opts.kind,
+            opts.kind.hand()
+        )),
+        bin: Some(opts.bin.clone()),
+        sensor: Some(opts.sensor.clone()),
+        generator: Some(GeneratorInfo {
+            name: env!("CARGO_PKG_NAME").into(),
+            version: env!("CARGO_PKG_VERSION").into(),
+            command,
+            seed: opts.seed,
+            objects_per_scene: opts.objects_per_scene,
+        }),
+    };
+    let meta_path = out.join("dataset.toml");
+    meta.validate(&meta_path)?;
+    if meta_path.exists() || out.join("scenes").exists() {
+        return Err(Error::Usage(format!(
+            "{}: already holds a dataset; remove it or choose another --out",
+            out.display()
+        )));
+    }
+    for i in 0..opts.scenes {
+        let (pile_seed, sensor_seed) = (scene_seed(opts.seed, i, 0), scene_seed(opts.seed, i, 1));
+        let pile = Pile::generate(opts.kind, opts.objects_per_scene, &opts.bin, pile_seed)?;
+        let frame = pile.observe(&opts.sensor, sensor_seed);
+        let dir = out.join("scenes").join(format!("{i:04}"));
+        write_depth_png(&dir.join(files::DEPTH), &frame.depth, opts.depth_scale)?;
+        write_depth_png(&dir.join(files::CLEAN_DEPTH), &frame.truth.depth, opts.clean_depth_scale)?;
+        let k = frame.intrinsics;
+        InstanceMask::from_rendered(k.width, k.height, &frame.truth.instance)?
+            .write_png(&dir.join(files::INSTANCES))?;
+        let record = TruthRecord::from_pile(&pile, pile_seed, sensor_seed);
+        write_atomic(&dir.join(files::TRUTH), record.to_json().as_bytes())?;
+        if let Some(p) = progress {
+            p(i);
+        }
+    }
+    write_atomic(&meta_path, meta.to_toml()?.as_bytes())?;
+    Dataset::open(out)
+}

@@ -1,0 +1,106 @@
+//! Surface normals by least-squares plane fits over local windows (paper section 4.2).
+//!
+//! For each pixel with a reading, the plane `z = a x + b y + c` is fitted to the metric 3D points of
+//! the valid pixels in a square window around it. The fit needs only the window's point moments
+//! (count, Σx, Σy, Σz, Σxx, Σxy, Σyy, Σxz, Σyz); with an integral image of them each window costs four
+//! look-ups, so the cost per pixel does not depend on the window size. Holes (NaN) add nothing to any
+//! sum; a window with fewer valid points than half its pixels (at least 3), or whose points are
+//! (nearly) collinear, gives no normal. A pixel without a reading never gets a normal.
+//!
+//! Sign convention: the stored vector is the **approach**, the unit vector along which a tool moves
+//! into the surface: `normalize(-a, -b, 1)`, i.e. the plane's normal `normalize(a, b, -1)` (which points
+//! toward the camera) negated. For a surface facing the camera it is about (0, 0, 1).
+
+use rayon::prelude::*;
+
+use super::integral::Integral;
+use super::working::Cloud;
+
+/// Side of a square window, in pixels or in metres (converted at each pixel's own depth).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Window {
+    /// A fixed half-size: the window is `(2 h + 1)^2` pixels.
+    Pixels(usize),
+    /// A metric side: at depth `z` the window spans about `side` metres, i.e. `side * focal / z`
+    /// pixels (odd, at least 3).
+    Metric {
+        /// Window side (metres).
+        side: f64,
+        /// Focal length of the image the window is applied to (pixels).
+        focal: f64,
+    },
+}
+
+impl Window {
+    /// Half-size in pixels at depth `z` (metres).
+    #[inline]
+    pub fn half_at(&self, z: f32) -> usize {
+        match *self {
+            Window::Pixels(h) => h,
+            Window::Metric { side, focal } => {
+                let pixels = side * focal / z as f64;
+                // Capped so that a nonsense depth cannot make a window of the whole image.
+                ((pixels - 1.0) / 2.0).round().clamp(1.0, 64.0) as usize
+            }
+        }
+    }
+}
+
+/// The minimum number of valid pixels a window must hold: half of the (clipped) window, at least 3.
+#[inline]
+pub fn min_valid(window_pixels: usize) -> f64 {
+    (window_pixels.div_ceil(2)).max(3) as f64
+}
+
+/// Approach vectors (unit, into the surface; `[NaN; 3]` where there is none) for every pixel of `cloud`.
+pub fn estimate(cloud: &Cloud, window: Window) -> Vec<[f32; 3]> {
+    let (w, h) = (cloud.width, cloud.height);
+    let moments = Integral::<9>::build(w, h, |i| {
+        let p = cloud.points[i];
+        if p[0].is_nan() {
+            return None;
+        }
+        let (x, y, z) = (p[0] as f64, p[1] as f64, p[2] as f64);
+        Some([1.0, x, y, z, x * x, x * y, y * y, x * z, y * z])
+    });
+    let mut out = vec![[f32::NAN; 3]; w * h];
+    out.par_chunks_mut(w).enumerate().for_each(|(v, row)| {
+        for (u, n) in row.iter_mut().enumerate() {
+            let z = cloud.depth[v * w + u];
+            if z.is_nan() {
+                continue;
+            }
+            let (m, pixels) = moments.window(u, v, window.half_at(z));
+            if m[0] < min_valid(pixels) {
+                continue;
+            }
+            if let Some(a) = plane_approach(&m) {
+                *n = a;
+            }
+        }
+    });
+    out
+}
+
+/// The approach of the least-squares plane `z = a x + b y + c` through points with moments
+/// `[n, Σx, Σy, Σz, Σxx, Σxy, Σyy, Σxz, Σyz]`, or None when the points are (nearly) collinear.
+#[inline]
+pub fn plane_approach(m: &[f64; 9]) -> Option<[f32; 3]> {
+    let n = m[0];
+    let (mx, my, mz) = (m[1] / n, m[2] / n, m[3] / n);
+    // Central moments: the fit is done about the window's mean, which removes the offset c.
+    let cxx = m[4] - m[1] * mx;
+    let cxy = m[5] - m[1] * my;
+    let cyy = m[6] - m[2] * my;
+    let cxz = m[7] - m[1] * mz;
+    let cyz = m[8] - m[2] * mz;
+    let det = cxx * cyy - cxy * cxy;
+    // Relative test: det / (cxx cyy) = 1 - corr(x, y)^2 vanishes for collinear points.
+    if !(cxx > 0.0 && cyy > 0.0 && det > 1e-9 * cxx * cyy) {
+        return None;
+    }
+    let a = (cxz * cyy - cyz * cxy) / det;
+    let b = (cyz * cxx - cxz * cxy) / det;
+    let norm = (a * a + b * b + 1.0).sqrt();
+    Some([(-a / norm) as f32, (-b / norm) as f32, (1.0 / norm) as f32])
+}

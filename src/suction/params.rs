@@ -1,0 +1,312 @@
+//! [`SuctionParams`]: every setting of the suction estimator, in metres and degrees, with defaults for
+//! the paper's objects (flat cable, hand-soap bottle, mayonnaise packet, grooved plastic part, hinge)
+//! seen by a depth camera 0.6 - 1.0 m above the bin, and the [`Tunable`] description a tuner searches.
+
+use serde::{Deserialize, Serialize};
+
+use crate::error::{Error, Result};
+use crate::params::{check_range, ParamKind, ParamSpec, ParamValue, Tunable};
+
+/// The metric that orders pixels (and candidates) of equal grade score (paper section 4.4).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum TieBreak {
+    /// Nearer to the flat area's centroid first.
+    CentroidDistance,
+    /// Lower normal variance (flatter) first.
+    NormalVariance,
+    /// Smaller angle between approach and camera axis first.
+    ApproachAngle,
+}
+
+impl TieBreak {
+    /// Every choice, as written in configs.
+    pub const CHOICES: [&'static str; 3] = ["centroid_distance", "normal_variance", "approach_angle"];
+
+    /// The config name of this choice.
+    pub fn name(self) -> &'static str {
+        match self {
+            TieBreak::CentroidDistance => "centroid_distance",
+            TieBreak::NormalVariance => "normal_variance",
+            TieBreak::ApproachAngle => "approach_angle",
+        }
+    }
+
+    /// Parses a config name; the error names `suction.tie_break`.
+    pub fn parse(s: &str) -> Result<TieBreak> {
+        match s {
+            "centroid_distance" => Ok(TieBreak::CentroidDistance),
+            "normal_variance" => Ok(TieBreak::NormalVariance),
+            "approach_angle" => Ok(TieBreak::ApproachAngle),
+            _ => Err(Error::param(
+                "suction.tie_break",
+                format!("unknown choice `{s}`, expected one of {:?}", TieBreak::CHOICES),
+            )),
+        }
+    }
+}
+
+/// Parameters of [`crate::suction::detect`]. Lengths in metres, angles in degrees.
+///
+/// Every field has a default (`#[serde(default)]`), so a config may set only a few keys; unknown keys
+/// are refused. Call [`Tunable::validate`] before use ([`crate::suction::detect`] does).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct SuctionParams {
+    /// Side of a working pixel (m): the depth map is block-averaged (NaN-aware) by an integer factor
+    /// chosen so that a pixel spans about this much at the objects' median depth. 0 = keep the input
+    /// resolution. Default 0.002 (2 mm: finer than any feature a 20 mm cup can feel).
+    pub working_resolution: f64,
+    /// Side of the square window over which a plane is fitted for each pixel's normal (m). Default 0.010.
+    pub normal_window: f64,
+    /// Side of the square window over which the normal variance is taken (m). Default 0.010.
+    pub variance_window: f64,
+    /// A pixel is flat when its normal variance `1 - |mean n|^2` is below this. Default 0.004
+    /// (about 3.6 degrees RMS spread of the normals).
+    pub variance_threshold: f64,
+    /// Watershed core distance (m): flat pixels farther than this from any non-flat pixel seed the
+    /// regions that are grown back; narrower necks split. Default 0.006.
+    pub erosion_depth: f64,
+    /// Radius of the suction cup (m). Flat regions smaller than the cup's area are dropped. Default 0.010.
+    pub cup_radius: f64,
+    /// How far (m) a measured point inside the cup's footprint may lie off the cup's plane (above it:
+    /// would lift the cup; below it: a groove that leaks). Default 0.0015.
+    pub seal_tolerance: f64,
+    /// Radius of the tool body behind the cup (m), a cylinder along the approach. Default 0.015.
+    pub tool_radius: f64,
+    /// Length of that cylinder from the cup back toward the camera (m). Default 0.10.
+    pub tool_length: f64,
+    /// Grade A when the distance to the region's centroid is at most this (m). Default 0.010.
+    pub centroid_distance_a: f64,
+    /// Grade C when the distance to the region's centroid exceeds this (m). Default 0.030.
+    pub centroid_distance_c: f64,
+    /// Grade A when the normal variance is at most this. Default 0.0005.
+    pub variance_a: f64,
+    /// Grade C when the normal variance exceeds this. Default 0.002.
+    pub variance_c: f64,
+    /// Grade A when the approach is within this angle of the camera axis (degrees). Default 10.
+    pub approach_angle_a_deg: f64,
+    /// Grade C when the approach is farther than this from the camera axis (degrees). Default 30.
+    pub approach_angle_c_deg: f64,
+    /// Pixels whose approach is farther than this from the camera axis are never tried (degrees):
+    /// what the arm can reach. Default 45.
+    pub max_approach_angle_deg: f64,
+    /// Metric that orders pixels of equal score. Default `centroid_distance`.
+    pub tie_break: TieBreak,
+    /// At most this many poses are checked for interference per region (best first). Default 200.
+    pub max_trials: usize,
+}
+
+impl Default for SuctionParams {
+    fn default() -> Self {
+        SuctionParams {
+            working_resolution: 0.002,
+            normal_window: 0.010,
+            variance_window: 0.010,
+            variance_threshold: 0.004,
+            erosion_depth: 0.006,
+            cup_radius: 0.010,
+            seal_tolerance: 0.0015,
+            tool_radius: 0.015,
+            tool_length: 0.10,
+            centroid_distance_a: 0.010,
+            centroid_distance_c: 0.030,
+            variance_a: 0.0005,
+            variance_c: 0.002,
+            approach_angle_a_deg: 10.0,
+            approach_angle_c_deg: 30.0,
+            max_approach_angle_deg: 45.0,
+            tie_break: TieBreak::CentroidDistance,
+            max_trials: 200,
+        }
+    }
+}
+
+/// The searchable parameters. The A and C ranges of each metric do not overlap, so that every sample
+/// of the space is valid.
+const SPACE: [ParamSpec; 14] = [
+    ParamSpec::float("working_resolution", 0.001, 0.004, "m", "side of a working pixel"),
+    ParamSpec::float("normal_window", 0.004, 0.03, "m", "plane-fit window side"),
+    ParamSpec::float("variance_window", 0.004, 0.03, "m", "normal-variance window side"),
+    ParamSpec::log_float("variance_threshold", 2e-4, 0.05, "", "flat when normal variance is below"),
+    ParamSpec::float("erosion_depth", 0.001, 0.03, "m", "watershed core distance"),
+    ParamSpec::float("seal_tolerance", 0.0005, 0.005, "m", "cup footprint deviation allowed"),
+    ParamSpec::float("centroid_distance_a", 0.002, 0.02, "m", "grade A distance to centroid"),
+    ParamSpec::float("centroid_distance_c", 0.02, 0.08, "m", "grade C distance to centroid"),
+    ParamSpec::log_float("variance_a", 1e-5, 1e-3, "", "grade A normal variance"),
+    ParamSpec::log_float("variance_c", 1e-3, 0.05, "", "grade C normal variance"),
+    ParamSpec::float("approach_angle_a_deg", 2.0, 15.0, "deg", "grade A approach angle"),
+    ParamSpec::float("approach_angle_c_deg", 15.0, 45.0, "deg", "grade C approach angle"),
+    ParamSpec::float("max_approach_angle_deg", 20.0, 70.0, "deg", "steepest approach tried"),
+    ParamSpec {
+        name: "tie_break",
+        kind: ParamKind::Categorical { choices: Vec::new() }, // filled in search_space()
+        unit: "",
+        doc: "metric ordering equal scores",
+    },
+];
+
+/// Generates by-name access to the float fields (one list, so `get` and `set` cannot disagree).
+macro_rules! float_fields {
+    ($($field:ident),* $(,)?) => {
+        impl SuctionParams {
+            fn float_value(&self, name: &str) -> Option<f64> {
+                match name {
+                    $(stringify!($field) => Some(self.$field),)*
+                    _ => None,
+                }
+            }
+
+            fn float_field(&mut self, name: &str) -> Option<&mut f64> {
+                match name {
+                    $(stringify!($field) => Some(&mut self.$field),)*
+                    _ => None,
+                }
+            }
+        }
+    };
+}
+
+float_fields!(
+    working_resolution,
+    normal_window,
+    variance_window,
+    variance_threshold,
+    erosion_depth,
+    cup_radius,
+    seal_tolerance,
+    tool_radius,
+    tool_length,
+    centroid_distance_a,
+    centroid_distance_c,
+    variance_a,
+    variance_c,
+    approach_angle_a_deg,
+    approach_angle_c_deg,
+    max_approach_angle_deg,
+);
+
+fn unknown(name: &str) -> Error {
+    Error::param(format!("suction.{name}"), "no such parameter")
+}
+
+impl Tunable for SuctionParams {
+    const TABLE: &'static str = "suction";
+
+    fn search_space() -> Vec<ParamSpec> {
+        SPACE
+            .iter()
+            .cloned()
+            .map(|mut s| {
+                if s.name == "tie_break" {
+                    s.kind = ParamKind::Categorical { choices: TieBreak::CHOICES.to_vec() };
+                }
+                s
+            })
+            .collect()
+    }
+
+    fn get(&self, name: &str) -> Result<ParamValue> {
+        match name {
+            "tie_break" => Ok(ParamValue::Cat(self.tie_break.name().to_string())),
+            "max_trials" => Ok(ParamValue::Num(self.max_trials as f64)),
+            _ => self.float_value(name).map(ParamValue::Num).ok_or_else(|| unknown(name)),
+        }
+    }
+
+    fn set(&mut self, name: &str, value: ParamValue) -> Result<()> {
+        let key = format!("suction.{name}");
+        match name {
+            "tie_break" => match value {
+                ParamValue::Cat(s) => self.tie_break = TieBreak::parse(&s)?,
+                ParamValue::Num(x) => return Err(Error::param(key, format!("expected a choice, got {x}"))),
+            },
+            "max_trials" => {
+                let x = value.num(&key)?;
+                if !(x.is_finite() && x >= 1.0) {
+                    return Err(Error::param(key, format!("must be a count >= 1, got {x}")));
+                }
+                self.max_trials = x.round() as usize;
+            }
+            _ => {
+                let x = value.num(&key)?;
+                *self.float_field(name).ok_or_else(|| unknown(name))? = x;
+            }
+        }
+        Ok(())
+    }
+
+    fn validate(&self) -> Result<()> {
+        let t = Self::TABLE;
+        let ranges: [(&str, f64, f64, f64); 16] = [
+            ("working_resolution", self.working_resolution, 0.0, 0.02),
+            ("normal_window", self.normal_window, 1e-4, 0.2),
+            ("variance_window", self.variance_window, 1e-4, 0.2),
+            ("variance_threshold", self.variance_threshold, 1e-9, 1.0),
+            ("erosion_depth", self.erosion_depth, 0.0, 0.2),
+            ("cup_radius", self.cup_radius, 1e-3, 0.2),
+            ("seal_tolerance", self.seal_tolerance, 1e-5, 0.05),
+            ("tool_radius", self.tool_radius, 0.0, 0.3),
+            ("tool_length", self.tool_length, 0.0, 1.0),
+            ("centroid_distance_a", self.centroid_distance_a, 0.0, 1.0),
+            ("centroid_distance_c", self.centroid_distance_c, 0.0, 1.0),
+            ("variance_a", self.variance_a, 0.0, 1.0),
+            ("variance_c", self.variance_c, 0.0, 1.0),
+            ("approach_angle_a_deg", self.approach_angle_a_deg, 0.0, 90.0),
+            ("approach_angle_c_deg", self.approach_angle_c_deg, 0.0, 90.0),
+            ("max_approach_angle_deg", self.max_approach_angle_deg, 0.0, 89.0),
+        ];
+        for (name, value, low, high) in ranges {
+            check_range(t, name, value, low, high)?;
+        }
+        if self.max_trials == 0 || self.max_trials > 100_000 {
+            return Err(Error::param("suction.max_trials", format!("must be in [1, 100000], got {}", self.max_trials)));
+        }
+        // Grade A must be at least as good as grade C (smaller is better for every metric).
+        for (a_name, a, c_name, c) in [
+            ("centroid_distance_a", self.centroid_distance_a, "centroid_distance_c", self.centroid_distance_c),
+            ("variance_a", self.variance_a, "variance_c", self.variance_c),
+            ("approach_angle_a_deg", self.approach_angle_a_deg, "approach_angle_c_deg", self.approach_angle_c_deg),
+        ] {
+            if a > c {
+                return Err(Error::param(
+                    format!("suction.{a_name}"),
+                    format!("grade A threshold {a} is worse than the grade C threshold suction.{c_name} = {c}"),
+                ));
+            }
+        }
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn defaults_are_valid_and_every_search_sample_bound_is_valid() {
+        SuctionParams::default().validate().unwrap();
+        for corner in [false, true] {
+            let mut p = SuctionParams::default();
+            for spec in SuctionParams::search_space() {
+                let v = match spec.kind {
+                    ParamKind::Float { low, high, .. } => ParamValue::Num(if corner { high } else { low }),
+                    ParamKind::Int { low, high } => ParamValue::Num(if corner { high } else { low } as f64),
+                    ParamKind::Categorical { choices } => ParamValue::Cat(choices[corner as usize].to_string()),
+                };
+                p.set(spec.name, v.clone()).unwrap();
+                assert_eq!(p.get(spec.name).unwrap(), v);
+            }
+            p.validate().unwrap();
+        }
+    }
+
+    #[test]
+    fn unknown_names_and_choices_are_errors_naming_the_key() {
+        let mut p = SuctionParams::default();
+        assert!(p.get("nope").unwrap_err().to_string().contains("suction.nope"));
+        assert!(p.set("nope", ParamValue::Num(1.0)).unwrap_err().to_string().contains("suction.nope"));
+        let e = p.set("tie_break", ParamValue::Cat("height".into())).unwrap_err();
+        assert!(e.to_string().contains("suction.tie_break"), "{e}");
+    }
+}

@@ -1,0 +1,65 @@
+//! Priority ordering of the regions' candidates (paper section 4.4) and their output form.
+//!
+//! Candidates are ranked by grade score, then by the configured tie-break metric (smaller first), then
+//! by region label, so that the order is total and reproducible.
+
+use std::cmp::Ordering;
+
+use super::params::TieBreak;
+use super::score::PixelScore;
+use super::segment::Region;
+use super::working::Cloud;
+use crate::grasp::SuctionGrasp;
+
+/// One region's candidate: its best interference-free pixel.
+#[derive(Clone, Copy, Debug)]
+pub struct Candidate {
+    /// The pixel and its metrics.
+    pub pixel: PixelScore,
+    /// The region's label.
+    pub region: u32,
+    /// The region's area (m^2).
+    pub area: f64,
+}
+
+/// Best first: higher score, then smaller tie-break metric, then smaller region label.
+pub fn order(a: &Candidate, b: &Candidate, tie: TieBreak) -> Ordering {
+    b.pixel
+        .score
+        .cmp(&a.pixel.score)
+        .then(a.pixel.tie_metric(tie).total_cmp(&b.pixel.tie_metric(tie)))
+        .then(a.region.cmp(&b.region))
+}
+
+/// Sorts `candidates` best first and converts them to output grasps (input-image pixels, camera-frame
+/// metres, rank 1 = best).
+pub fn rank(cloud: &Cloud, normals: &[[f32; 3]], mut candidates: Vec<Candidate>, tie: TieBreak) -> Vec<SuctionGrasp> {
+    candidates.sort_by(|a, b| order(a, b, tie));
+    candidates
+        .iter()
+        .enumerate()
+        .map(|(k, c)| {
+            let i = c.pixel.index as usize;
+            let (u, v) = cloud.input_pixel(i);
+            let n = normals[i];
+            SuctionGrasp {
+                rank: k + 1,
+                u,
+                v,
+                position: cloud.absolute(i),
+                score: c.pixel.score as f64,
+                approach: [n[0] as f64, n[1] as f64, n[2] as f64],
+                region: c.region,
+                area: c.area,
+                centroid_distance: c.pixel.centroid_distance as f64,
+                normal_variance: c.pixel.normal_variance as f64,
+                approach_angle: c.pixel.approach_angle as f64,
+            }
+        })
+        .collect()
+}
+
+/// The candidate of `region` from its walk's pixel.
+pub fn candidate(region: &Region, pixel: PixelScore) -> Candidate {
+    Candidate { pixel, region: region.label, area: region.area }
+}

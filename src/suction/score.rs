@@ -1,0 +1,119 @@
+//! Grade scores of the pixels of a flat region (paper section 4.3).
+//!
+//! Each pixel gets three metrics, all "smaller is better": the 3D distance from its point to the
+//! region's centroid (a cup at the middle holds the object balanced), its normal variance (how flat),
+//! and its approach angle (between the approach and the camera axis: how far the arm must tilt). Each
+//! metric is graded A (at most the A threshold), C (above the C threshold) or B; the score is
+//! `#A - #C`, from -3 to 3. The order in which pixels are tried is by score, then by the tie-break
+//! metric, then by pixel index (so that the order is total and runs are reproducible).
+
+use std::cmp::Ordering;
+
+use super::params::{SuctionParams, TieBreak};
+use super::segment::Region;
+use super::working::Cloud;
+
+/// The metrics and grade score of one pixel.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct PixelScore {
+    /// Working-image index.
+    pub index: u32,
+    /// `#A - #C`.
+    pub score: i8,
+    /// Distance to the region's centroid (metres).
+    pub centroid_distance: f32,
+    /// Normal variance (dimensionless).
+    pub normal_variance: f32,
+    /// Angle between the approach and the camera axis (radians).
+    pub approach_angle: f32,
+}
+
+impl PixelScore {
+    /// The value of the tie-break metric.
+    #[inline]
+    pub fn tie_metric(&self, tie: TieBreak) -> f32 {
+        match tie {
+            TieBreak::CentroidDistance => self.centroid_distance,
+            TieBreak::NormalVariance => self.normal_variance,
+            TieBreak::ApproachAngle => self.approach_angle,
+        }
+    }
+}
+
+/// Best first: higher score, then smaller tie-break metric, then smaller index.
+#[inline]
+pub fn better(a: &PixelScore, b: &PixelScore, tie: TieBreak) -> Ordering {
+    b.score.cmp(&a.score).then(a.tie_metric(tie).total_cmp(&b.tie_metric(tie))).then(a.index.cmp(&b.index))
+}
+
+/// +1 for grade A, -1 for grade C, 0 for B.
+#[inline]
+fn grade(x: f64, a: f64, c: f64) -> i8 {
+    if x <= a {
+        1
+    } else if x > c {
+        -1
+    } else {
+        0
+    }
+}
+
+/// The approach angle (radians) of a unit approach vector: its angle to the camera's +z axis.
+#[inline]
+pub fn approach_angle(approach: [f32; 3]) -> f64 {
+    (approach[2] as f64).clamp(-1.0, 1.0).acos()
+}
+
+/// Metrics and grade scores of every pixel of `region`.
+pub fn score_region(
+    cloud: &Cloud,
+    normals: &[[f32; 3]],
+    variance: &[f32],
+    region: &Region,
+    params: &SuctionParams,
+) -> Vec<PixelScore> {
+    let (a_ang, c_ang) = (params.approach_angle_a_deg.to_radians(), params.approach_angle_c_deg.to_radians());
+    region
+        .pixels
+        .iter()
+        .map(|&index| {
+            let i = index as usize;
+            let p = cloud.points[i];
+            let c = region.centroid;
+            let (dx, dy, dz) = (p[0] as f64 - c[0], p[1] as f64 - c[1], p[2] as f64 - c[2]);
+            let dist = (dx * dx + dy * dy + dz * dz).sqrt();
+            let var = variance[i] as f64;
+            let angle = approach_angle(normals[i]);
+            let score = grade(dist, params.centroid_distance_a, params.centroid_distance_c)
+                + grade(var, params.variance_a, params.variance_c)
+                + grade(angle, a_ang, c_ang);
+            PixelScore {
+                index,
+                score,
+                centroid_distance: dist as f32,
+                normal_variance: var as f32,
+                approach_angle: angle as f32,
+            }
+        })
+        .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn grades_count_a_minus_c_and_order_breaks_ties_by_the_chosen_metric() {
+        assert_eq!(grade(0.5, 1.0, 2.0), 1);
+        assert_eq!(grade(1.0, 1.0, 2.0), 1);
+        assert_eq!(grade(1.5, 1.0, 2.0), 0);
+        assert_eq!(grade(2.5, 1.0, 2.0), -1);
+        let a = PixelScore { index: 0, score: 2, centroid_distance: 0.02, normal_variance: 1e-4, approach_angle: 0.1 };
+        let b = PixelScore { index: 1, score: 2, centroid_distance: 0.01, normal_variance: 1e-3, approach_angle: 0.2 };
+        let c = PixelScore { index: 2, score: 3, ..b };
+        assert_eq!(better(&c, &a, TieBreak::NormalVariance), Ordering::Less, "higher score first");
+        assert_eq!(better(&a, &b, TieBreak::CentroidDistance), Ordering::Greater);
+        assert_eq!(better(&a, &b, TieBreak::NormalVariance), Ordering::Less);
+        assert_eq!(better(&a, &b, TieBreak::ApproachAngle), Ordering::Less);
+    }
+}

@@ -1,0 +1,103 @@
+//! Connected-component labelling and the flat regions that survive the cup-area test.
+//!
+//! A region's area is the sum of its pixels' metric footprints: a pixel at depth `z` seen along a ray
+//! at angle `alpha` to the optical axis, on a surface whose normal is at angle `beta` to the ray, covers
+//! `z^2 cos(alpha) / (fx fy cos(beta))` square metres. Regions smaller than the cup's disc
+//! (`pi r^2`) cannot seal and are dropped; the rest are renumbered 1.. keeping their order.
+
+use super::working::Cloud;
+
+/// 4-connected components of `mask`, labelled 1.. in raster order of their first pixel (0 = off the
+/// mask); returns the labels and how many there are.
+pub fn label_components(mask: &[bool], width: usize, height: usize) -> (Vec<u32>, u32) {
+    let mut labels = vec![0u32; mask.len()];
+    let mut stack: Vec<usize> = Vec::new();
+    let mut next = 0u32;
+    for start in 0..mask.len() {
+        if !mask[start] || labels[start] != 0 {
+            continue;
+        }
+        next += 1;
+        labels[start] = next;
+        stack.push(start);
+        while let Some(i) = stack.pop() {
+            let (u, v) = (i % width, i / width);
+            let neighbours = [
+                (v > 0).then(|| i - width),
+                (u > 0).then(|| i - 1),
+                (u + 1 < width).then(|| i + 1),
+                (v + 1 < height).then(|| i + width),
+            ];
+            for q in neighbours.into_iter().flatten() {
+                if mask[q] && labels[q] == 0 {
+                    labels[q] = next;
+                    stack.push(q);
+                }
+            }
+        }
+    }
+    (labels, next)
+}
+
+/// One flat region of the working image.
+#[derive(Clone, Debug)]
+pub struct Region {
+    /// Label (1..) in the renumbered label image.
+    pub label: u32,
+    /// Working-image indices of its pixels, in raster order.
+    pub pixels: Vec<u32>,
+    /// Metric area (square metres).
+    pub area: f64,
+    /// Area-weighted centroid of its points (camera frame minus the cloud's origin, metres).
+    pub centroid: [f64; 3],
+}
+
+/// Metric area (m^2) seen by working pixel `index` on a surface with unit `approach`.
+#[inline]
+pub fn pixel_area(cloud: &Cloud, index: usize, approach: [f32; 3]) -> f64 {
+    let p = cloud.absolute(index);
+    let range = (p[0] * p[0] + p[1] * p[1] + p[2] * p[2]).sqrt();
+    let cos_alpha = p[2] / range;
+    let cos_beta = ((approach[0] as f64 * p[0] + approach[1] as f64 * p[1] + approach[2] as f64 * p[2]) / range).abs();
+    // Grazing surfaces would blow up; they are never flat suction targets anyway.
+    p[2] * p[2] * cos_alpha / (cloud.intrinsics.fx * cloud.intrinsics.fy * cos_beta.max(0.1))
+}
+
+/// Gathers the regions of `labels` (`count` labels) whose area is at least `min_area`, renumbers
+/// `labels` in place (dropped regions become 0) and returns the regions in label order.
+pub fn regions(cloud: &Cloud, normals: &[[f32; 3]], labels: &mut [u32], count: u32, min_area: f64) -> Vec<Region> {
+    let mut all: Vec<Region> =
+        (1..=count).map(|l| Region { label: l, pixels: Vec::new(), area: 0.0, centroid: [0.0; 3] }).collect();
+    for (i, &l) in labels.iter().enumerate() {
+        if l == 0 {
+            continue;
+        }
+        let r = &mut all[l as usize - 1];
+        let a = pixel_area(cloud, i, normals[i]);
+        let p = cloud.points[i];
+        r.pixels.push(i as u32);
+        r.area += a;
+        for (c, x) in r.centroid.iter_mut().zip(p) {
+            *c += a * x as f64;
+        }
+    }
+    let mut renumber = vec![0u32; count as usize + 1];
+    let mut kept = Vec::new();
+    for mut r in all {
+        if r.pixels.is_empty() || r.area < min_area {
+            continue;
+        }
+        for k in 0..3 {
+            r.centroid[k] /= r.area;
+        }
+        let new = kept.len() as u32 + 1;
+        renumber[r.label as usize] = new;
+        r.label = new;
+        kept.push(r);
+    }
+    // Kept regions keep their relative order.
+    for l in labels.iter_mut() {
+        *l = renumber[*l as usize];
+    }
+    kept
+}

@@ -1,0 +1,12 @@
+//! Automatic parameter tuning (the paper's future work): the estimators' parameters searched by the
+//! generic tuner (`grasptune-tuner`) against simulated grasp outcomes or a labeled dataset.
+//!
+//! [`space`] maps [`crate::params::Tunable`] parameters to the tuner's search space; [`scenes`] makes
+//! or loads the scenes; [`run`] is one run from scenes to the exported config and reports.
+
+pub mod run;
+pub mod scenes;
+pub mod space;
+
+pub use run::{run_tune, write_summary_csv, ProgressFn, TuneOptions, TuneProgress, TuneSummary};
+pub use scenes::{build_scenes, SceneSet, SceneSource};

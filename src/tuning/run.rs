@@ -1,0 +1,441 @@
+//! One tuning run: scenes → split → a racing study over the estimator's search space → the exported
+//! config chosen on held-out scenes → reports.
+//!
+//! The scenes are split three ways (seeded): *tuning* scenes the study races on, *selection* scenes on
+//! which the best few trials and the default are compared to choose the exported config (so the choice
+//! is made on scenes it was not tuned on), and *test* scenes used only to report. Every report gives
+//! the default's and the tuned config's scores on the tuning and the test scenes.
+
+use std::path::{Path, PathBuf};
+
+use grasptune_tuner::{
+    param_importance, sampler_by_name, split_scenes, Budget, CsvObserver, Direction, FinishedTrial, Params,
+    ProgressObserver, RacingConfig, SceneObjective, Study, TrialState,
+};
+use serde::Serialize;
+
+use super::scenes::{build_scenes, SceneSet, SceneSource};
+use super::space::{apply, search_space};
+use crate::config::Config;
+use crate::error::{Error, Result};
+use crate::fsutil::write_atomic;
+use crate::objective::{evaluate, evaluate_scene, EvalOptions, EvalScene, HandParams, Metrics, Objective};
+use crate::params::Tunable;
+use crate::report::plots::{best_so_far_plot, importance_plot};
+use crate::sim::{Hand, ObjectKind};
+use crate::suction::SuctionParams;
+use crate::two_finger::TwoFingerParams;
+
+/// Everything a tuning run is told.
+#[derive(Clone, Debug)]
+pub struct TuneOptions {
+    /// Where the scenes come from.
+    pub source: SceneSource,
+    /// The hand to tune (default: the scenes' hand).
+    pub hand: Option<Hand>,
+    /// Trials (configs tried), including pruned ones.
+    pub trials: usize,
+    /// Optional cap on scene evaluations (the budget racing saves).
+    pub max_scene_evals: Option<u64>,
+    /// Sampler name (see `grasptune_tuner::SAMPLER_NAMES`).
+    pub sampler: String,
+    /// Trials evaluated at once.
+    pub jobs: usize,
+    /// Seed of the split, the sampler and the racing order.
+    pub seed: u64,
+    /// Output folder (config, CSVs, plots, journal).
+    pub out: PathBuf,
+    /// Continue the run journaled in `out` instead of starting a new one.
+    pub resume: bool,
+    /// Prune configs that a paired test says are worse than the incumbent (irace-style).
+    pub racing: bool,
+    /// Per-frame detection time limit (ms): a scene whose detection takes longer scores 0.
+    pub max_ms_per_frame: Option<f64>,
+    /// Share of scenes held out for the test report, and for the selection of the exported config.
+    pub test_fraction: f64,
+    /// How the scenes are scored, and the simulated robot.
+    pub eval: EvalOptions,
+    /// Also run bin-clearing episodes on the test scenes for the report (slower: physics).
+    pub clearing_report: bool,
+}
+
+/// What a run produced.
+#[derive(Clone, Debug, Serialize)]
+pub struct TuneSummary {
+    /// Object type (empty for a dataset without one).
+    pub object: String,
+    /// Hand.
+    pub hand: String,
+    /// Scene counts of the split.
+    pub tune_scenes: usize,
+    /// Scenes the exported config was chosen on.
+    pub selection_scenes: usize,
+    /// Scenes only reported on.
+    pub test_scenes: usize,
+    /// Default params, tuning scenes: the objective.
+    pub default_tune: f64,
+    /// Tuned params, tuning scenes.
+    pub tuned_tune: f64,
+    /// Default params, test scenes.
+    pub default_test: f64,
+    /// Tuned params, test scenes.
+    pub tuned_test: f64,
+    /// Top-1 success on the test scenes, default.
+    pub default_top1_test: f64,
+    /// Top-1 success on the test scenes, tuned.
+    pub tuned_top1_test: f64,
+    /// Bin-clearing success on the test scenes, default (empty when not run).
+    pub default_clearing_test: Option<f64>,
+    /// Bin-clearing success on the test scenes, tuned.
+    pub tuned_clearing_test: Option<f64>,
+    /// Median detection time per frame, default (ms).
+    pub default_ms_per_frame: f64,
+    /// Median detection time per frame, tuned (ms).
+    pub tuned_ms_per_frame: f64,
+    /// Trials run.
+    pub trials: usize,
+    /// Trials stopped early by racing.
+    pub pruned: usize,
+    /// Scene evaluations spent by the study.
+    pub scene_evals: u64,
+    /// Scene evaluations the same trials would have cost without racing.
+    pub scene_evals_unraced: u64,
+    /// Whether the exported config is the default (no tuned config beat it on the selection scenes).
+    pub exported_default: bool,
+    /// The exported config file.
+    pub config: String,
+}
+
+/// Progress events for a front end's progress bar.
+#[derive(Clone, Copy, Debug)]
+pub enum TuneProgress {
+    /// `done` of `total` scenes made.
+    Scenes {
+        /// Scenes made so far.
+        done: usize,
+        /// Scenes to make.
+        total: usize,
+    },
+    /// `done` of `total` trials finished.
+    Trials {
+        /// Trials finished so far (resumed ones included).
+        done: usize,
+        /// Trials to run.
+        total: usize,
+    },
+    /// Final evaluations on the held-out scenes.
+    Reporting,
+}
+
+/// A progress callback, shared with the tuner's observer (hence `Arc` and `'static`).
+pub type ProgressFn = std::sync::Arc<dyn Fn(TuneProgress) + Send + Sync>;
+
+/// The estimator-specific part of a run, so that the rest is written once for both hands.
+trait HandOps: Tunable + Send + Sync + 'static {
+    fn wrap(self) -> HandParams;
+    fn into_config(self) -> Config;
+}
+
+impl HandOps for TwoFingerParams {
+    fn wrap(self) -> HandParams {
+        HandParams::TwoFinger(self)
+    }
+    fn into_config(self) -> Config {
+        Config { two_finger: self, ..Config::default() }
+    }
+}
+
+impl HandOps for SuctionParams {
+    fn wrap(self) -> HandParams {
+        HandParams::Suction(self)
+    }
+    fn into_config(self) -> Config {
+        Config { suction: self, ..Config::default() }
+    }
+}
+
+/// The tuner's view of the scenes: one scene's score for one parameter set.
+struct ScenesObjective<'a, P: HandOps> {
+    scenes: &'a [EvalScene],
+    base: P,
+    eval: &'a EvalOptions,
+    max_ms: Option<f64>,
+}
+
+impl<P: HandOps> SceneObjective for ScenesObjective<'_, P> {
+    fn n_scenes(&self) -> usize {
+        self.scenes.len()
+    }
+
+    fn evaluate_scene(&self, params: &Params, scene: usize) -> f64 {
+        // A sampled combination that breaks a relation between parameters (say min_opening above
+        // max_opening) is a config that cannot run: it scores 0 like a failed grasp.
+        let Ok(p) = apply(&self.base, params) else { return 0.0 };
+        let hp = p.wrap();
+        if hp.validate().is_err() {
+            return 0.0;
+        }
+        match evaluate_scene(&self.scenes[scene], &hp, self.eval) {
+            Ok(r) if r.counted => {
+                let slow = self.max_ms.is_some_and(|max| r.detect_ms.iter().any(|&ms| ms > max));
+                if slow {
+                    0.0
+                } else {
+                    r.score
+                }
+            }
+            _ => 0.0,
+        }
+    }
+}
+
+/// Runs a tuning run per `opts`, writing into `opts.out`; see the module docs.
+pub fn run_tune(opts: &TuneOptions, progress: ProgressFn) -> Result<TuneSummary> {
+    validate(opts)?;
+    let journal = opts.out.join("journal.jsonl");
+    if journal.exists() && !opts.resume {
+        return Err(Error::Usage(format!(
+            "{} holds a tuning journal: pass --resume to continue that run, or choose another --out",
+            opts.out.display()
+        )));
+    }
+    std::fs::create_dir_all(&opts.out).map_err(|e| Error::io(&opts.out, e))?;
+    let total = match &opts.source {
+        SceneSource::Synthetic { scenes, .. } => *scenes,
+        SceneSource::Dataset(_) => 0,
+    };
+    let set = build_scenes(&opts.source, &opts.eval, &|done| progress(TuneProgress::Scenes { done, total }))?;
+    match opts.hand.unwrap_or(set.hand) {
+        Hand::TwoFinger => run_hand::<TwoFingerParams>(opts, &set, &journal, progress),
+        Hand::Suction => run_hand::<SuctionParams>(opts, &set, &journal, progress),
+    }
+}
+
+fn validate(opts: &TuneOptions) -> Result<()> {
+    if opts.trials == 0 || opts.trials > 100_000 {
+        return Err(Error::param("--trials", format!("must be in 1..=100000, got {}", opts.trials)));
+    }
+    if opts.jobs == 0 || opts.jobs > 256 {
+        return Err(Error::param("--jobs", format!("must be in 1..=256, got {}", opts.jobs)));
+    }
+    if !(opts.test_fraction > 0.0 && opts.test_fraction < 0.8) {
+        return Err(Error::param("--test-fraction", format!("must be in (0, 0.8), got {}", opts.test_fraction)));
+    }
+    if let Some(ms) = opts.max_ms_per_frame {
+        if !(ms.is_finite() && ms > 0.0) {
+            return Err(Error::param("--max-ms-per-frame", format!("must be finite and > 0, got {ms}")));
+        }
+    }
+    if opts.eval.objective == Objective::Clearing && matches!(opts.source, SceneSource::Dataset(_)) {
+        // Allowed, but only geometry datasets can run episodes: evaluate_scene says so per scene.
+    }
+    sampler_by_name(&opts.sampler).map_err(|e| Error::param("--sampler", e.to_string()))?;
+    opts.eval.validate()
+}
+
+/// Three seeded, disjoint index sets: tune, selection, test.
+fn split3(n: usize, fraction: f64, seed: u64) -> Result<(Vec<usize>, Vec<usize>, Vec<usize>)> {
+    if n < 6 {
+        return Err(Error::param(
+            "--scenes",
+            format!("{n} scenes are too few to split into tuning, selection and test sets (need >= 6)"),
+        ));
+    }
+    let tuner_err = |e: grasptune_tuner::TunerError| Error::Usage(format!("scene split: {e}"));
+    let first = split_scenes::<u8>(n, fraction, None, seed).map_err(tuner_err)?;
+    let test = first.test;
+    let rest = first.tune;
+    let second =
+        split_scenes::<u8>(rest.len(), fraction / (1.0 - fraction), None, seed ^ 0x5e1ec7).map_err(tuner_err)?;
+    let selection: Vec<usize> = second.test.iter().map(|&i| rest[i]).collect();
+    let tune: Vec<usize> = second.tune.iter().map(|&i| rest[i]).collect();
+    Ok((tune, selection, test))
+}
+
+fn subset(scenes: &[EvalScene], idx: &[usize]) -> Vec<EvalScene> {
+    idx.iter().map(|&i| scenes[i].clone()).collect()
+}
+
+fn run_hand<P: HandOps>(
+    opts: &TuneOptions,
+    set: &SceneSet,
+    journal: &Path,
+    progress: ProgressFn,
+) -> Result<TuneSummary> {
+    let tuner_err = |e: grasptune_tuner::TunerError| Error::Usage(format!("tuner: {e}"));
+    let (tune_idx, select_idx, test_idx) = split3(set.scenes.len(), opts.test_fraction, opts.seed)?;
+    let space = search_space::<P>(&[])?;
+    let trials_csv = opts.out.join("trials.csv");
+    let total = opts.trials;
+    let sampler = sampler_by_name(&opts.sampler).map_err(tuner_err)?;
+    let mut study = Study::new(space.clone())
+        .with_direction(Direction::Maximize)
+        .with_seed(opts.seed)
+        .with_sampler(sampler)
+        .with_observer(Box::new(CsvObserver::new(&trials_csv)))
+        .with_observer(Box::new(ProgressObserver::new({
+            let progress = progress.clone();
+            move |view: &grasptune_tuner::StudyView<'_>, _: &FinishedTrial| {
+                progress(TuneProgress::Trials { done: view.trials.len(), total })
+            }
+        })));
+    study = if opts.resume { study.resume_journal(journal) } else { study.with_journal(journal) }.map_err(tuner_err)?;
+
+    let base = P::default();
+    let objective =
+        ScenesObjective { scenes: &set.scenes, base: base.clone(), eval: &opts.eval, max_ms: opts.max_ms_per_frame };
+    let racing = if opts.racing { RacingConfig::new() } else { RacingConfig::disabled() };
+    let mut budget = Budget::trials(opts.trials);
+    if let Some(n) = opts.max_scene_evals {
+        budget = budget.with_max_scene_evals(n);
+    }
+    study.optimize_racing(&objective, &tune_idx, &racing, budget, opts.jobs).map_err(tuner_err)?;
+    progress(TuneProgress::Reporting);
+
+    // Choose the exported config on the selection scenes among the best complete trials and the default.
+    let select = subset(&set.scenes, &select_idx);
+    let mut complete: Vec<&FinishedTrial> =
+        study.trials().iter().filter(|t| t.state() == TrialState::Complete && t.value().is_some()).collect();
+    complete.sort_by(|a, b| b.value().unwrap().total_cmp(&a.value().unwrap()).then(a.id.cmp(&b.id)));
+    let mut best = (evaluate(&select, &base.clone().wrap(), &opts.eval, true)?.score, f64::NEG_INFINITY, None);
+    for t in complete.iter().take(5) {
+        let p = apply(&base, &t.params)?;
+        let hp = p.clone().wrap();
+        if hp.validate().is_err() {
+            continue;
+        }
+        let s = evaluate(&select, &hp, &opts.eval, true)?.score;
+        let tune_score = t.value().unwrap();
+        if s > best.0 || (s == best.0 && best.2.is_some() && tune_score > best.1) {
+            best = (s, tune_score, Some((t.id, p)));
+        }
+    }
+    let (exported_default, tuned, tuned_id) = match best.2 {
+        Some((id, p)) => (false, p, Some(id)),
+        None => (true, base.clone(), None),
+    };
+
+    let tune_scenes = subset(&set.scenes, &tune_idx);
+    let test = subset(&set.scenes, &test_idx);
+    let m = |p: &P, scenes: &[EvalScene]| evaluate(scenes, &p.clone().wrap(), &opts.eval, true);
+    let (d_tune, t_tune) = (m(&base, &tune_scenes)?, m(&tuned, &tune_scenes)?);
+    let (d_test, t_test) = (m(&base, &test)?, m(&tuned, &test)?);
+    let top1 = |x: &Metrics| if opts.eval.objective == Objective::Top1 { x.score } else { x.top1_success };
+    let clearing = |p: &P| -> Result<Option<f64>> {
+        if !opts.clearing_report || test.iter().any(|s| s.pile.is_none()) {
+            return Ok(None);
+        }
+        let eval = EvalOptions { objective: Objective::Clearing, ..opts.eval.clone() };
+        Ok(evaluate(&test, &p.clone().wrap(), &eval, true)?.clearing_success)
+    };
+    let (d_clear, t_clear) = if opts.eval.objective == Objective::Clearing {
+        (d_test.clearing_success, t_test.clearing_success)
+    } else {
+        (clearing(&base)?, clearing(&tuned)?)
+    };
+
+    let pruned = study.trials().iter().filter(|t| t.state() == TrialState::Pruned).count();
+    let object = set.kind.map(ObjectKind::name).unwrap_or("").to_string();
+    let config_path = opts.out.join("config.toml");
+    let summary = TuneSummary {
+        object: object.clone(),
+        hand: P::TABLE.replace('_', "-"),
+        tune_scenes: tune_idx.len(),
+        selection_scenes: select_idx.len(),
+        test_scenes: test_idx.len(),
+        default_tune: d_tune.score,
+        tuned_tune: t_tune.score,
+        default_test: d_test.score,
+        tuned_test: t_test.score,
+        default_top1_test: top1(&d_test),
+        tuned_top1_test: top1(&t_test),
+        default_clearing_test: d_clear,
+        tuned_clearing_test: t_clear,
+        default_ms_per_frame: d_test.ms_per_frame,
+        tuned_ms_per_frame: t_test.ms_per_frame,
+        trials: study.trials().len(),
+        pruned,
+        scene_evals: study.scene_evals(),
+        scene_evals_unraced: (study.trials().len() * tune_idx.len()) as u64,
+        exported_default,
+        config: config_path.display().to_string(),
+    };
+
+    write_config(&config_path, tuned, opts, &summary, tuned_id, best.0)?;
+    write_summary_csv(&opts.out.join("summary.csv"), std::slice::from_ref(&summary))?;
+    let values: Vec<f64> = study
+        .trials()
+        .iter()
+        .map(|t| if t.state() == TrialState::Complete { t.value().unwrap_or(f64::NAN) } else { f64::NAN })
+        .collect();
+    let hand = P::TABLE.replace('_', "-");
+    let title = if object.is_empty() { hand } else { format!("{object} / {hand}") };
+    best_so_far_plot(
+        &opts.out.join("best_so_far.png"),
+        &format!("{title}: best so far on the tuning scenes"),
+        &[(opts.sampler.clone(), values)],
+        true,
+        "mean scene score",
+    )?;
+    importance_plot(
+        &opts.out.join("importance.png"),
+        &format!("{title}: parameter importance"),
+        &param_importance(study.space(), study.trials()),
+    )?;
+    Ok(summary)
+}
+
+fn write_config<P: HandOps>(
+    path: &Path,
+    tuned: P,
+    opts: &TuneOptions,
+    s: &TuneSummary,
+    trial: Option<u64>,
+    selection_score: f64,
+) -> Result<()> {
+    let mut prov = toml::Table::new();
+    let mut put = |k: &str, v: toml::Value| {
+        prov.insert(k.to_string(), v);
+    };
+    put("tool", format!("grasptune {}", env!("CARGO_PKG_VERSION")).into());
+    put("dataset", opts.source.describe().into());
+    put("object", s.object.clone().into());
+    put("hand", s.hand.clone().into());
+    put("objective", format!("{:?}", opts.eval.objective).to_lowercase().into());
+    put("seed", (opts.seed as i64).into());
+    put("sampler", opts.sampler.clone().into());
+    put("racing", opts.racing.into());
+    put("trials", (s.trials as i64).into());
+    put("scene_evals", (s.scene_evals as i64).into());
+    put(
+        "split",
+        format!("tune={} selection={} test={} (seeded by `seed`)", s.tune_scenes, s.selection_scenes, s.test_scenes)
+            .into(),
+    );
+    put("trial", trial.map(|t| t as i64).unwrap_or(-1).into());
+    put("exported_default", s.exported_default.into());
+    put("selection_score", selection_score.into());
+    put("default_tune_score", s.default_tune.into());
+    put("tuned_tune_score", s.tuned_tune.into());
+    put("default_test_score", s.default_test.into());
+    put("tuned_test_score", s.tuned_test.into());
+    let mut config = tuned.into_config();
+    config.provenance = Some(prov);
+    let text = format!(
+        "# Tuned by `grasptune tune` ({}). Load with `grasptune detect --config {}`.\n{}",
+        opts.source.describe(),
+        path.display(),
+        config.to_toml()
+    );
+    write_atomic(path, text.as_bytes())
+}
+
+/// Writes summary rows (one per object type) as CSV, atomically.
+pub fn write_summary_csv(path: &Path, rows: &[TuneSummary]) -> Result<()> {
+    let mut w = csv::Writer::from_writer(Vec::new());
+    for r in rows {
+        w.serialize(r).map_err(|e| Error::Usage(format!("summary CSV: {e}")))?;
+    }
+    let bytes = w.into_inner().map_err(|e| Error::Usage(format!("summary CSV: {e}")))?;
+    write_atomic(path, &bytes)
+}

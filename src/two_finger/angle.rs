@@ -1,0 +1,179 @@
+//! One closing direction: rotate, find edges, check fingers, pair (paper sections 3.2-3.3).
+//!
+//! Every direction is independent, so [`detect`](super::detect) runs them in parallel; each worker
+//! thread owns one [`AngleWorkspace`] whose buffers are reused from one direction to the next.
+
+use serde::Serialize;
+
+use super::edges::{row_edges, Edge, EdgeConfig, Side};
+use super::insertion::{reach, FingerFootprint};
+use super::pairing::{pair_row, Pair, PairConfig, PairCounts, SideCandidate};
+use super::params::TwoFingerParams;
+use super::rotate::{Rotation, WorkingGrid};
+use super::score::{side_linearity, RowEdges};
+use super::window::{min_filter, MinScratch};
+use crate::depth::Intrinsics;
+
+/// Quantities fixed for a frame, in samples of the working grid.
+#[derive(Clone, Copy, Debug)]
+pub struct FrameGeometry {
+    /// Working-grid focal length (samples per metre at 1 m).
+    pub focal: f64,
+    /// Finger footprint at the smallest gap (at the frame's nearest depth: conservative).
+    pub footprint: FingerFootprint,
+    /// Edge detection settings.
+    pub edge: EdgeConfig,
+    /// Most columns a finger's reach is measured over (half the widest opening plus the thickness).
+    pub reach_cap: usize,
+    /// How far (samples) a neighbouring row's edge may be from a contact to count for linearity.
+    pub linearity_search: f32,
+    /// Pairing settings.
+    pub pair: PairConfig,
+}
+
+/// Per-direction counts, for overlays and for understanding a frame (paper Fig. 3).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize)]
+pub struct AngleStats {
+    /// The closing direction (degrees, +u toward +v).
+    pub angle_deg: f64,
+    /// Far -> near edges found (before any check).
+    pub left_edges: usize,
+    /// Near -> far edges found.
+    pub right_edges: usize,
+    /// Left-finger insertion candidates: edges with an object on top, tall enough, with room for the finger.
+    pub left_candidates: usize,
+    /// Right-finger insertion candidates.
+    pub right_candidates: usize,
+    /// Pairs passing every geometric test before the opening is snapped.
+    pub pairs_formed: usize,
+    /// Pairs kept after snapping the opening (before merging).
+    pub pairs_kept: usize,
+}
+
+/// A pair mapped back to the original image.
+#[derive(Clone, Copy, Debug)]
+pub struct AngleGrasp {
+    /// Grasp centre, original image column (sub-pixel).
+    pub u: f64,
+    /// Grasp centre, original image row.
+    pub v: f64,
+    /// Grasp centre in the camera frame at the finger-tip depth (metres).
+    pub position: [f64; 3],
+    /// Closing direction in the original image (radians, +u toward +v, in [0, pi)).
+    pub angle: f64,
+    /// The pair's measurements.
+    pub pair: Pair,
+}
+
+/// Buffers reused across directions by one worker.
+#[derive(Default)]
+pub struct AngleWorkspace {
+    depth: Vec<f32>,
+    obstacle: Vec<f32>,
+    object: Vec<bool>,
+    filtered: Vec<f32>,
+    scratch: MinScratch,
+    rows: RowEdges,
+    lefts: Vec<SideCandidate>,
+    rights: Vec<SideCandidate>,
+    pairs: Vec<Pair>,
+}
+
+/// Runs direction `theta` (radians) on `grid`.
+pub fn process_angle(
+    theta: f64,
+    grid: &WorkingGrid,
+    intrinsics: &Intrinsics,
+    geom: &FrameGeometry,
+    params: &TwoFingerParams,
+    ws: &mut AngleWorkspace,
+) -> (Vec<AngleGrasp>, AngleStats) {
+    let mut stats = AngleStats { angle_deg: theta.to_degrees(), ..Default::default() };
+    let rot = Rotation::new(theta, grid.width, grid.height);
+    let (w, h) = (rot.width, rot.height);
+    rot.fill(grid, &mut ws.depth, &mut ws.obstacle, &mut ws.object);
+    ws.filtered.resize(w * h, 0.0);
+    min_filter(&ws.obstacle, w, h, geom.footprint.window(), &mut ws.filtered, &mut ws.scratch);
+
+    ws.rows.clear();
+    for row in ws.depth.chunks_exact(w) {
+        row_edges(row, &geom.edge, &mut ws.rows.edges);
+        ws.rows.offsets.push(ws.rows.edges.len());
+    }
+
+    let ins = params.insertion_depth as f32;
+    let min_convex = params.min_convex_height as f32;
+    let tolerance = params.linearity_tolerance as f32;
+    let mut counts = PairCounts::default();
+    ws.pairs.clear();
+    for y in 0..h {
+        ws.lefts.clear();
+        ws.rights.clear();
+        for e in ws.rows.row(y) {
+            let left = e.side == Side::Left;
+            if left {
+                stats.left_edges += 1;
+            } else {
+                stats.right_edges += 1;
+            }
+            // Condition 1 (an edge tall enough, topped by an object), then 2 (room for the finger).
+            if !ws.object[y * w + e.near as usize] || e.height() < min_convex {
+                continue;
+            }
+            let metres_per_sample = (e.z_top as f64 / geom.focal) as f32;
+            let (linearity, outermost) = side_linearity(
+                &ws.rows,
+                y,
+                e,
+                geom.footprint.half_width,
+                geom.linearity_search,
+                metres_per_sample,
+                tolerance,
+            );
+            // The finger spans several rows and touches the object where it sticks out farthest over
+            // them: its free space (and the contact used for the width) starts there.
+            let e = &Edge { far: outermost, ..*e };
+            if !geom.footprint.is_free(&ws.filtered, w, y, e, ins) {
+                continue;
+            }
+            let limit = e.z_top + ins;
+            let reach = reach(ws.scratch.vertical(), w, y, e, limit, geom.footprint.span, geom.reach_cap);
+            let c = SideCandidate { edge: *e, linearity, reach: reach as u32 };
+            if left {
+                stats.left_candidates += 1;
+                ws.lefts.push(c);
+            } else {
+                stats.right_candidates += 1;
+                ws.rights.push(c);
+            }
+        }
+        if ws.lefts.is_empty() || ws.rights.is_empty() {
+            continue;
+        }
+        let range = y * w..(y + 1) * w;
+        pair_row(
+            y,
+            &ws.depth[range.clone()],
+            &ws.object[range],
+            &ws.lefts,
+            &ws.rights,
+            params,
+            &geom.pair,
+            &mut ws.pairs,
+            &mut counts,
+        );
+    }
+    stats.pairs_formed = counts.formed;
+    stats.pairs_kept = counts.kept;
+
+    let grasps = ws
+        .pairs
+        .iter()
+        .map(|p| {
+            let (i, j) = rot.to_source(0.5 * (p.left + p.right) as f64, p.row as f64);
+            let (u, v) = grid.to_original(i, j);
+            AngleGrasp { u, v, position: intrinsics.deproject(u, v, p.z_tip as f64), angle: theta, pair: *p }
+        })
+        .collect();
+    (grasps, stats)
+}

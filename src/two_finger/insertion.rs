@@ -1,0 +1,162 @@
+//! The finger interference check (paper section 3.2, condition 2: room to insert the finger).
+//!
+//! A finger is a box `finger_width` wide (across the closing line: rows of the rotated map) and
+//! `finger_thickness` thick (along it: columns). Lowered beside an edge to `z_top + insertion_depth`,
+//! with its inner face `g` outside the contact, it and the gap it sweeps while closing occupy the
+//! columns from the contact outward over `g + finger_thickness`. Every reading there must be deeper
+//! than the finger tip. Missing readings are not obstacles (they are the sensor's shadows beside
+//! objects, exactly where fingers go); space outside the ROI is.
+//!
+//! Two uses of one min-filtered map:
+//! - the one-finger check at the smallest gap (`g = clearance / 2`), for every edge: one lookup in the
+//!   2-D sliding min of the obstacle map ([`FingerFootprint::is_free`]);
+//! - the pair check at the gap the snapped opening actually leaves: the finger's *reach*, how many
+//!   columns outward from the edge stay free, read from the vertical-only min ([`reach`]); a pair is
+//!   kept when both reaches cover `g + finger_thickness`. The reach is measured once per one-finger
+//!   candidate (bounded by half the widest opening), so it costs nothing per supported width.
+
+use super::edges::{Edge, Side};
+use super::window::Window;
+
+/// The finger's footprint in samples of the rotated grid, at the smallest gap.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct FingerFootprint {
+    /// Columns from the edge's far-side reading outward: covers `clearance / 2 + finger_thickness`.
+    pub span: usize,
+    /// Rows on each side of the edge's row: `2 half_width + 1` rows cover `finger_width`.
+    pub half_width: usize,
+}
+
+impl FingerFootprint {
+    /// The footprint of a finger `finger_width` x (`clearance / 2 + finger_thickness`) metres with
+    /// samples `metres_per_sample` wide (take the nearest depth: more samples, conservative).
+    pub fn new(finger_width: f64, clearance: f64, finger_thickness: f64, metres_per_sample: f64) -> Self {
+        let span = ((clearance / 2.0 + finger_thickness) / metres_per_sample).ceil().max(1.0) as usize;
+        let half_width = (finger_width / metres_per_sample / 2.0 - 0.5).ceil().max(0.0) as usize;
+        FingerFootprint { span, half_width }
+    }
+
+    /// The min-filter window whose output at column x is the min over columns `x - span + 1 ..= x`
+    /// and rows `y - half_width ..= y + half_width`: the left finger's footprint when x is the edge's
+    /// far column; the right finger's is read at `far + span - 1`.
+    pub fn window(&self) -> Window {
+        Window { left: self.span - 1, right: 0, up: self.half_width, down: self.half_width }
+    }
+
+    /// Whether a finger at `edge` (row `y`) can go down to `z_top + insertion_depth`, from the
+    /// [`min_filter`](super::window::min_filter) of the obstacle map with [`Self::window`].
+    #[inline]
+    pub fn is_free(&self, filtered: &[f32], width: usize, y: usize, edge: &Edge, insertion_depth: f32) -> bool {
+        let far = edge.far as usize;
+        let x = match edge.side {
+            Side::Left if far + 1 >= self.span => far,
+            Side::Right if far + self.span - 1 < width => far + self.span - 1,
+            // The footprint leaves the grid: unknown space, refused.
+            _ => return false,
+        };
+        filtered[y * width + x] > edge.z_top + insertion_depth
+    }
+}
+
+/// How many consecutive columns, from the edge's far column outward (at most `cap`), have every
+/// reading of the finger's rows deeper than `limit`. `vertical` is the vertical-only min of the
+/// obstacle map over the finger's rows ([`MinScratch::vertical`](super::window::MinScratch::vertical)).
+/// `known_free` columns are already known to be free (the one-finger check) and are skipped.
+pub fn reach(
+    vertical: &[f32],
+    width: usize,
+    y: usize,
+    edge: &Edge,
+    limit: f32,
+    known_free: usize,
+    cap: usize,
+) -> usize {
+    let row = &vertical[y * width..(y + 1) * width];
+    let far = edge.far as usize;
+    let mut n = known_free.min(cap);
+    while n < cap {
+        let x = match edge.side {
+            Side::Left => match far.checked_sub(n) {
+                Some(x) => x,
+                None => break,
+            },
+            Side::Right => far + n,
+        };
+        if x >= width || row[x] <= limit {
+            break;
+        }
+        n += 1;
+    }
+    n
+}
+
+#[cfg(test)]
+mod tests {
+    use super::super::window::{min_filter, MinScratch};
+    use super::*;
+    use proptest::prelude::*;
+
+    /// Reference: scan the footprint's rectangle directly in the obstacle map.
+    fn brute_is_free(obstacle: &[f32], w: usize, h: usize, y: usize, fp: FingerFootprint, e: &Edge, ins: f32) -> bool {
+        let far = e.far as isize;
+        let (x0, x1) = match e.side {
+            Side::Left => (far - fp.span as isize + 1, far),
+            Side::Right => (far, far + fp.span as isize - 1),
+        };
+        if x0 < 0 || x1 >= w as isize {
+            return false;
+        }
+        let limit = e.z_top + ins;
+        for yy in y.saturating_sub(fp.half_width)..=(y + fp.half_width).min(h - 1) {
+            for x in x0..=x1 {
+                let z = obstacle[yy * w + x as usize];
+                if !z.is_nan() && z <= limit {
+                    return false;
+                }
+            }
+        }
+        true
+    }
+
+    fn scene() -> impl Strategy<Value = (usize, usize, Vec<f32>)> {
+        (2usize..16, 1usize..10).prop_flat_map(|(w, h)| {
+            let px = prop_oneof![4 => 0.70f32..0.80, 1 => Just(f32::NAN)];
+            (Just(w), Just(h), proptest::collection::vec(px, w * h))
+        })
+    }
+
+    proptest! {
+        #[test]
+        fn finger_check_matches_a_direct_scan_of_the_footprint(
+            (w, h, obstacle) in scene(), span in 1usize..5, half_width in 0usize..4,
+            far in 0u32..16, y in 0usize..10, left in any::<bool>(), z_top in 0.68f32..0.78,
+        ) {
+            let far = far % w as u32;
+            let y = y % h;
+            let fp = FingerFootprint { span, half_width };
+            let side = if left { Side::Left } else { Side::Right };
+            let e = Edge { side, far, near: far, z_top, z_bottom: 0.8 };
+            let mut filtered = vec![0.0; w * h];
+            let mut scratch = MinScratch::default();
+            min_filter(&obstacle, w, h, fp.window(), &mut filtered, &mut scratch);
+            let ins = 0.015;
+            prop_assert_eq!(fp.is_free(&filtered, w, y, &e, ins), brute_is_free(&obstacle, w, h, y, fp, &e, ins));
+            // The reach agrees with growing footprints checked directly.
+            let r = reach(scratch.vertical(), w, y, &e, z_top + ins, 0, 6);
+            for n in 1..=6usize {
+                let bigger = FingerFootprint { span: n, half_width };
+                let free = brute_is_free(&obstacle, w, h, y, bigger, &e, ins);
+                prop_assert_eq!(free, n <= r, "span {} reach {}", n, r);
+            }
+        }
+    }
+
+    #[test]
+    fn footprint_covers_the_finger_in_samples() {
+        // 2 mm samples: a 20 mm wide finger needs 10 rows -> half width 5 (11 rows); 5 + 10 mm -> 8 columns.
+        let fp = FingerFootprint::new(0.02, 0.01, 0.01, 0.002);
+        assert_eq!(fp, FingerFootprint { span: 8, half_width: 5 });
+        let fp = FingerFootprint::new(0.019, 0.0, 0.009, 0.002);
+        assert_eq!(fp, FingerFootprint { span: 5, half_width: 5 });
+    }
+}

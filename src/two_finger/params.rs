@@ -1,0 +1,339 @@
+//! [`TwoFingerParams`]: every setting of the two-finger estimator, in metres and degrees.
+//!
+//! The defaults suit the paper's objects (chicken nuggets, potatoes, bananas, power cables: 8-80 mm
+//! across) seen by a depth camera 0.6-1.0 m above the bin, with a parallel gripper of 20 mm wide,
+//! 10 mm thick fingers and a stroke of up to 85 mm.
+//!
+//! Hand geometry (finger width / thickness, opening range and widths) is fixed by the hardware and is
+//! therefore not in the tuner's search space; the detection thresholds and score weights are.
+
+use serde::{Deserialize, Serialize};
+
+use crate::error::{Error, Result};
+use crate::params::{check_range, ParamSpec, ParamValue, Tunable};
+
+/// Settings of the two-finger estimator (config table `[two_finger]`).
+///
+/// Every length is in metres, every angle in degrees. A TOML table may give any subset of the keys;
+/// the others keep their defaults; an unknown key is an error.
+#[derive(Serialize, Deserialize, Clone, Debug, PartialEq)]
+#[serde(deny_unknown_fields, default)]
+pub struct TwoFingerParams {
+    /// Angular step between the searched closing directions (degrees). The depth map is rotated to
+    /// `k * angle_step_deg` for every k with the angle in [0, 180). Default 15 (12 directions).
+    pub angle_step_deg: f64,
+    /// Minimum depth jump (metres) between two neighbouring samples of the working grid (one working
+    /// pixel, about `working_resolution` apart) for an edge: the paper's edge-intensity threshold.
+    /// Neighbouring steps of at least half this, in the same direction, join the edge (hysteresis),
+    /// so an edge smeared over a few pixels by the sensor is still one edge. Default 0.004.
+    pub edge_threshold: f64,
+    /// How far (metres) on each side of an edge to look for where the depth settles: the edge's top
+    /// is the nearest reading within this distance on the near side, its bottom the farthest reading
+    /// within it on the far side. Default 0.004.
+    pub edge_settle: f64,
+    /// Longest run of missing readings (metres along the row) that an edge may bridge. Real sensors
+    /// leave holes right at object borders (shadows); a wider hole breaks the row. Default 0.006.
+    pub max_hole: f64,
+    /// Finger width (metres): the finger's extent along the contact edge, across the closing line.
+    /// Default 0.02.
+    pub finger_width: f64,
+    /// Finger thickness (metres): its extent along the closing line. Default 0.01.
+    pub finger_thickness: f64,
+    /// How deep (metres) below the top of an edge the finger tips must go. Within the finger's
+    /// footprint every reading must be deeper than `z_top + insertion_depth`. Default 0.015.
+    pub insertion_depth: f64,
+    /// Total extra opening (metres) beyond the object width, half on each side: the hand opens to at
+    /// least `object_width + clearance`, and the free space checked for each finger starts
+    /// `clearance / 2` outside the contact. Default 0.01.
+    pub clearance: f64,
+    /// Smallest object width (metres, distance between the two contacts) worth gripping. Default 0.008.
+    pub min_opening: f64,
+    /// Largest hand opening (metres): pairs need `object_width + clearance <= max_opening`. Default 0.085.
+    pub max_opening: f64,
+    /// The hand's supported opening widths (metres), strictly increasing, inside
+    /// `[min_opening, max_opening]`. A grasp uses the smallest one >= `object_width + clearance`.
+    /// Empty = a continuous stroke: the opening is `object_width + clearance` itself.
+    /// Default 0.02, 0.03, ..., 0.08.
+    pub opening_widths: Vec<f64>,
+    /// Minimum convex-portion height (metres), `min(z_bottom_L, z_bottom_R) - max(z_top_L, z_top_R)`.
+    /// Default 0.008.
+    pub min_convex_height: f64,
+    /// Grasps whose centres are closer than this (metres, 3-D camera frame) and whose closing
+    /// directions differ by less than `merge_angle_deg` are merged (the best one is kept). Default 0.01.
+    pub merge_radius: f64,
+    /// Angle (degrees) below which two nearby grasps count as the same. Default 20 (a little more than
+    /// the default step, so that neighbouring directions on one object merge).
+    pub merge_angle_deg: f64,
+    /// Weight of proximity (nearness to the camera) in the score. Default 1.
+    pub weight_proximity: f64,
+    /// Weight of the convex-portion height in the score. Default 1.
+    pub weight_height: f64,
+    /// Weight of the gripped portion's linearity in the score. Default 2: on real frames, ragged or
+    /// oblique contacts (noise, corners) are the commonest bad grasp, and proximity and height alone
+    /// would rank a near noisy spike first.
+    pub weight_linearity: f64,
+    /// Residual (metres, rms of the contact edge about its fitted line) at which an edge's
+    /// straightness drops to 1/2. Default 0.002.
+    pub linearity_tolerance: f64,
+    /// Size (metres) of one sample of the working grid at the scene's typical depth. The depth map is
+    /// min-pooled (nearest reading, conservative for collisions) by the largest integer factor whose
+    /// pixels stay within this size, so the cost does not grow with sensor resolution.
+    /// 0 = work at the sensor's resolution. Default 0.002.
+    pub working_resolution: f64,
+    /// At most this many ranked grasps are returned (after merging). Default 1000.
+    pub max_candidates: usize,
+}
+
+impl Default for TwoFingerParams {
+    fn default() -> Self {
+        TwoFingerParams {
+            angle_step_deg: 15.0,
+            edge_threshold: 0.004,
+            edge_settle: 0.004,
+            max_hole: 0.006,
+            finger_width: 0.02,
+            finger_thickness: 0.01,
+            insertion_depth: 0.015,
+            clearance: 0.01,
+            min_opening: 0.008,
+            max_opening: 0.085,
+            opening_widths: vec![0.02, 0.03, 0.04, 0.05, 0.06, 0.07, 0.08],
+            min_convex_height: 0.008,
+            merge_radius: 0.01,
+            merge_angle_deg: 20.0,
+            weight_proximity: 1.0,
+            weight_height: 1.0,
+            weight_linearity: 2.0,
+            linearity_tolerance: 0.002,
+            working_resolution: 0.002,
+            max_candidates: 1000,
+        }
+    }
+}
+
+impl TwoFingerParams {
+    /// The searched closing directions in radians: `k * angle_step` for every k with the angle in [0, pi).
+    pub fn angles(&self) -> Vec<f64> {
+        let step = self.angle_step_deg;
+        // The small tolerance keeps 180 itself out when the step divides 180 exactly.
+        let count = ((180.0 / step) - 1e-9).ceil().max(1.0) as usize;
+        (0..count).map(|k| (k as f64 * step).to_radians()).collect()
+    }
+
+    /// The opening to use for an object `object_width` wide: the smallest supported width
+    /// >= `object_width + clearance`, or `None` when the hand cannot open that far.
+    ///
+    /// A binary search in the sorted widths: pairing is done once, snapping is a lookup, so the cost
+    /// of the search does not depend (beyond a logarithm) on how many widths the hand supports.
+    pub fn snap_opening(&self, object_width: f64) -> Option<f64> {
+        let needed = object_width + self.clearance;
+        if needed > self.max_opening {
+            return None;
+        }
+        if self.opening_widths.is_empty() {
+            return Some(needed.max(self.min_opening));
+        }
+        let i = self.opening_widths.partition_point(|&w| w < needed);
+        self.opening_widths.get(i).copied()
+    }
+
+    fn key(name: &str) -> String {
+        format!("{}.{name}", Self::TABLE)
+    }
+}
+
+/// Names of the numeric fields reachable by [`Tunable::get`] / [`Tunable::set`].
+const SCALARS: [&str; 20] = [
+    "angle_step_deg",
+    "edge_threshold",
+    "edge_settle",
+    "max_hole",
+    "finger_width",
+    "finger_thickness",
+    "insertion_depth",
+    "clearance",
+    "min_opening",
+    "max_opening",
+    "min_convex_height",
+    "merge_radius",
+    "merge_angle_deg",
+    "weight_proximity",
+    "weight_height",
+    "weight_linearity",
+    "linearity_tolerance",
+    "working_resolution",
+    "max_candidates",
+    // `opening_widths` is a list and not reachable by name; listed here only to give a clear error.
+    "opening_widths",
+];
+
+impl TwoFingerParams {
+    fn field(&mut self, name: &str) -> Option<&mut f64> {
+        Some(match name {
+            "angle_step_deg" => &mut self.angle_step_deg,
+            "edge_threshold" => &mut self.edge_threshold,
+            "edge_settle" => &mut self.edge_settle,
+            "max_hole" => &mut self.max_hole,
+            "finger_width" => &mut self.finger_width,
+            "finger_thickness" => &mut self.finger_thickness,
+            "insertion_depth" => &mut self.insertion_depth,
+            "clearance" => &mut self.clearance,
+            "min_opening" => &mut self.min_opening,
+            "max_opening" => &mut self.max_opening,
+            "min_convex_height" => &mut self.min_convex_height,
+            "merge_radius" => &mut self.merge_radius,
+            "merge_angle_deg" => &mut self.merge_angle_deg,
+            "weight_proximity" => &mut self.weight_proximity,
+            "weight_height" => &mut self.weight_height,
+            "weight_linearity" => &mut self.weight_linearity,
+            "linearity_tolerance" => &mut self.linearity_tolerance,
+            "working_resolution" => &mut self.working_resolution,
+            _ => return None,
+        })
+    }
+
+    fn unknown(name: &str) -> Error {
+        if SCALARS.contains(&name) {
+            Error::param(Self::key(name), "is a list and cannot be read or set as one number")
+        } else {
+            Error::param(Self::key(name), "unknown parameter")
+        }
+    }
+}
+
+impl Tunable for TwoFingerParams {
+    const TABLE: &'static str = "two_finger";
+
+    fn search_space() -> Vec<ParamSpec> {
+        vec![
+            ParamSpec::float("angle_step_deg", 5.0, 45.0, "deg", "step between searched closing directions"),
+            ParamSpec::log_float(
+                "edge_threshold",
+                0.001,
+                0.02,
+                "m",
+                "depth jump between neighbouring samples for an edge",
+            ),
+            ParamSpec::float("edge_settle", 0.001, 0.012, "m", "search distance for an edge's top and bottom"),
+            ParamSpec::float("max_hole", 0.0, 0.02, "m", "longest hole an edge may bridge"),
+            ParamSpec::float("insertion_depth", 0.005, 0.04, "m", "finger-tip depth below the edge top"),
+            ParamSpec::float("clearance", 0.0, 0.03, "m", "extra opening beyond the object width"),
+            ParamSpec::float("min_convex_height", 0.002, 0.03, "m", "minimum convex-portion height"),
+            ParamSpec::float("merge_radius", 0.002, 0.03, "m", "distance below which grasps merge"),
+            ParamSpec::float("merge_angle_deg", 5.0, 45.0, "deg", "angle below which nearby grasps merge"),
+            ParamSpec::float("weight_proximity", 0.0, 4.0, "", "score weight of nearness to the camera"),
+            ParamSpec::float("weight_height", 0.0, 4.0, "", "score weight of convex-portion height"),
+            ParamSpec::float("weight_linearity", 0.0, 4.0, "", "score weight of contact-edge linearity"),
+            ParamSpec::log_float("linearity_tolerance", 0.0005, 0.01, "m", "edge residual halving straightness"),
+            ParamSpec::float("working_resolution", 0.001, 0.004, "m", "size of one working-grid sample"),
+        ]
+    }
+
+    fn get(&self, name: &str) -> Result<ParamValue> {
+        if name == "max_candidates" {
+            return Ok(ParamValue::Num(self.max_candidates as f64));
+        }
+        let mut copy = self.clone();
+        copy.field(name).map(|v| ParamValue::Num(*v)).ok_or_else(|| Self::unknown(name))
+    }
+
+    fn set(&mut self, name: &str, value: ParamValue) -> Result<()> {
+        let x = value.num(&Self::key(name))?;
+        if name == "max_candidates" {
+            if !(x.is_finite() && x >= 0.0) {
+                return Err(Error::param(Self::key(name), format!("must be a non-negative integer, got {x}")));
+            }
+            self.max_candidates = x.round() as usize;
+            return Ok(());
+        }
+        let slot = self.field(name).ok_or_else(|| Self::unknown(name))?;
+        *slot = x;
+        Ok(())
+    }
+
+    fn validate(&self) -> Result<()> {
+        let t = Self::TABLE;
+        check_range(t, "angle_step_deg", self.angle_step_deg, 0.5, 90.0)?;
+        check_range(t, "edge_threshold", self.edge_threshold, 1e-4, 0.5)?;
+        check_range(t, "edge_settle", self.edge_settle, 0.0, 0.1)?;
+        check_range(t, "max_hole", self.max_hole, 0.0, 0.1)?;
+        check_range(t, "finger_width", self.finger_width, 1e-4, 0.2)?;
+        check_range(t, "finger_thickness", self.finger_thickness, 1e-4, 0.1)?;
+        check_range(t, "insertion_depth", self.insertion_depth, 1e-4, 0.2)?;
+        check_range(t, "clearance", self.clearance, 0.0, 0.1)?;
+        check_range(t, "min_opening", self.min_opening, 0.0, 1.0)?;
+        check_range(t, "max_opening", self.max_opening, 1e-3, 1.0)?;
+        if self.min_opening >= self.max_opening {
+            return Err(Error::param(
+                Self::key("min_opening"),
+                format!("must be less than max_opening ({}), got {}", self.max_opening, self.min_opening),
+            ));
+        }
+        let mut previous = f64::NEG_INFINITY;
+        for (i, &w) in self.opening_widths.iter().enumerate() {
+            let name = format!("opening_widths[{i}]");
+            check_range(t, &name, w, self.min_opening.max(1e-4), self.max_opening)?;
+            if w <= previous {
+                return Err(Error::param(
+                    Self::key(&name),
+                    format!("widths must increase strictly, got {w} after {previous}"),
+                ));
+            }
+            previous = w;
+        }
+        check_range(t, "min_convex_height", self.min_convex_height, 0.0, 0.5)?;
+        check_range(t, "merge_radius", self.merge_radius, 0.0, 0.5)?;
+        check_range(t, "merge_angle_deg", self.merge_angle_deg, 0.0, 90.0)?;
+        check_range(t, "weight_proximity", self.weight_proximity, 0.0, 100.0)?;
+        check_range(t, "weight_height", self.weight_height, 0.0, 100.0)?;
+        check_range(t, "weight_linearity", self.weight_linearity, 0.0, 100.0)?;
+        if self.weight_proximity + self.weight_height + self.weight_linearity <= 0.0 {
+            return Err(Error::param(Self::key("weight_proximity"), "the three score weights must not all be zero"));
+        }
+        check_range(t, "linearity_tolerance", self.linearity_tolerance, 1e-5, 0.1)?;
+        check_range(t, "working_resolution", self.working_resolution, 0.0, 0.05)?;
+        check_range(t, "max_candidates", self.max_candidates as f64, 1.0, 1e7)?;
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn defaults_are_valid_and_every_searchable_name_round_trips() {
+        let mut p = TwoFingerParams::default();
+        p.validate().unwrap();
+        for spec in TwoFingerParams::search_space() {
+            let v = p.get(spec.name).unwrap();
+            p.set(spec.name, v.clone()).unwrap();
+            assert_eq!(p.get(spec.name).unwrap(), v, "{}", spec.name);
+            if let crate::params::ParamKind::Float { low, high, .. } = spec.kind {
+                let ParamValue::Num(x) = v else { panic!() };
+                assert!(low <= x && x <= high, "default of {} outside its search range", spec.name);
+            }
+        }
+        assert!(p.get("nope").is_err());
+    }
+
+    #[test]
+    fn default_angles_are_twelve_steps_of_fifteen_degrees() {
+        let a = TwoFingerParams::default().angles();
+        assert_eq!(a.len(), 12);
+        assert!((a[11] - 165f64.to_radians()).abs() < 1e-12);
+        let p = TwoFingerParams { angle_step_deg: 40.0, ..Default::default() };
+        assert_eq!(p.angles().len(), 5); // 0, 40, 80, 120, 160
+    }
+
+    #[test]
+    fn opening_snaps_up_to_the_next_supported_width() {
+        let p = TwoFingerParams::default();
+        assert_eq!(p.snap_opening(0.025), Some(0.04)); // 0.025 + 0.01 clearance -> 0.04
+        assert_eq!(p.snap_opening(0.03), Some(0.04));
+        assert_eq!(p.snap_opening(0.071), None); // needs 0.081 > the widest, 0.08
+        let continuous = TwoFingerParams { opening_widths: vec![], ..Default::default() };
+        assert_eq!(continuous.snap_opening(0.03), Some(0.04));
+        assert_eq!(continuous.snap_opening(0.08), None);
+    }
+}

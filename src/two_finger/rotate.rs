@@ -1,0 +1,269 @@
+//! The working grid (the object ROI, min-pooled to a metric resolution) and its rotated copies.
+//!
+//! The paper searches every closing direction along image rows: for direction theta the depth map is
+//! rotated so that the closing line becomes the +x axis. Only the region of interest is rotated (the
+//! objects' bounding box plus a margin the fingers can reach), after min-pooling it by an integer
+//! factor so that one sample is about `working_resolution` metres: the work then depends on the size
+//! of the objects in metres, not on the sensor's pixel count. Min-pooling keeps the nearest reading of
+//! each block, which is conservative for collisions (an obstacle never disappears by pooling).
+//!
+//! The rotation samples the working grid by nearest neighbour: no interpolation means a hole (`NaN`)
+//! never bleeds into a valid neighbour, and a depth discontinuity stays a discontinuity (a bilinear
+//! blend would invent points in mid-air between an object's top and the floor).
+//!
+//! Frames: working pixel (i, j) covers original pixels `u0 + i s ..= u0 + i s + s - 1` (same for rows),
+//! so its centre is original `u0 + (i + 0.5) s - 0.5`. Rotated sample (x, y) at angle theta maps to
+//! working `c + (x - c') d + (y - c'') n`, with `d = (cos theta, sin theta)` the closing direction in
+//! the image (+u toward +v) and `n = (-sin theta, cos theta)` perpendicular to it.
+
+use rayon::prelude::*;
+
+use crate::depth::{DepthMap, Mask};
+
+/// The ROI of the depth map, min-pooled by an integer `scale`.
+#[derive(Clone, Debug)]
+pub struct WorkingGrid {
+    /// Pooling factor (original pixels per working pixel along each axis).
+    pub scale: usize,
+    /// Original column of the ROI's first pixel.
+    pub u0: usize,
+    /// Original row of the ROI's first pixel.
+    pub v0: usize,
+    /// Width in working pixels.
+    pub width: usize,
+    /// Height in working pixels.
+    pub height: usize,
+    /// Nearest reading of each block (`NaN` = none).
+    pub depth: Vec<f32>,
+    /// Whether the block's nearest reading is an object pixel.
+    pub object: Vec<bool>,
+}
+
+impl WorkingGrid {
+    /// Pools `depth` inside `roi = (u0, v0, u1, v1)` (inclusive-exclusive, original pixels) by `scale`.
+    /// `objects` = which pixels are objects (`None`: every pixel with a reading).
+    pub fn pool(depth: &DepthMap, objects: Option<&Mask>, roi: (usize, usize, usize, usize), scale: usize) -> Self {
+        let (u0, v0, u1, v1) = roi;
+        let scale = scale.max(1);
+        let width = (u1 - u0).div_ceil(scale);
+        let height = (v1 - v0).div_ceil(scale);
+        let mut grid_depth = vec![f32::NAN; width * height];
+        let mut grid_object = vec![false; width * height];
+        grid_depth.par_chunks_mut(width).zip(grid_object.par_chunks_mut(width)).enumerate().for_each(
+            |(j, (drow, orow))| {
+                for v in v0 + j * scale..(v0 + (j + 1) * scale).min(v1) {
+                    let row = &depth.row(v)[u0..u1];
+                    for (k, &z) in row.iter().enumerate() {
+                        let i = k / scale;
+                        // Keep the nearest reading; an empty block (NaN) takes any reading.
+                        let nearer = drow[i].is_nan() || z < drow[i];
+                        if !z.is_nan() && nearer {
+                            drow[i] = z;
+                            orow[i] = objects.is_none_or(|m| m.at(u0 + k, v));
+                        }
+                    }
+                }
+            },
+        );
+        WorkingGrid { scale, u0, v0, width, height, depth: grid_depth, object: grid_object }
+    }
+
+    /// Original-image pixel coordinates of working coordinates (sub-pixel).
+    pub fn to_original(&self, i: f64, j: f64) -> (f64, f64) {
+        let s = self.scale as f64;
+        (self.u0 as f64 + (i + 0.5) * s - 0.5, self.v0 as f64 + (j + 0.5) * s - 0.5)
+    }
+
+    /// Working coordinates of original-image pixel coordinates (the inverse of [`Self::to_original`]).
+    pub fn from_original(&self, u: f64, v: f64) -> (f64, f64) {
+        let s = self.scale as f64;
+        ((u - self.u0 as f64 + 0.5) / s - 0.5, (v - self.v0 as f64 + 0.5) / s - 0.5)
+    }
+}
+
+/// The rotation of a `src_width x src_height` grid by `theta`, onto a grid just large enough to hold
+/// all of it plus a one-sample border.
+#[derive(Clone, Copy, Debug)]
+pub struct Rotation {
+    /// The closing direction (radians, +u toward +v) that becomes +x.
+    pub theta: f64,
+    cos: f64,
+    sin: f64,
+    src_width: usize,
+    src_height: usize,
+    /// Width of the rotated grid.
+    pub width: usize,
+    /// Height of the rotated grid.
+    pub height: usize,
+}
+
+impl Rotation {
+    /// The rotated grid for direction `theta` of a source grid.
+    pub fn new(theta: f64, src_width: usize, src_height: usize) -> Self {
+        let (sin, cos) = theta.sin_cos();
+        // Snap tiny values so that 0 and 90 degrees give exact axis-aligned copies.
+        let (sin, cos) = (snap(sin), snap(cos));
+        let (w, h) = (src_width as f64, src_height as f64);
+        // One extra sample on every side, always outside the source: an obstacle border, so that a
+        // finger footprint reaching past the ROI (an object at the image border) always collides.
+        let width = ((cos.abs() * w + sin.abs() * h) - 1e-9).ceil().max(1.0) as usize + 2;
+        let height = ((sin.abs() * w + cos.abs() * h) - 1e-9).ceil().max(1.0) as usize + 2;
+        Rotation { theta, cos, sin, src_width, src_height, width, height }
+    }
+
+    fn centres(&self) -> (f64, f64, f64, f64) {
+        (
+            (self.src_width as f64 - 1.0) / 2.0,
+            (self.src_height as f64 - 1.0) / 2.0,
+            (self.width as f64 - 1.0) / 2.0,
+            (self.height as f64 - 1.0) / 2.0,
+        )
+    }
+
+    /// Source (working-grid) coordinates of rotated coordinates (x, y).
+    #[inline]
+    pub fn to_source(&self, x: f64, y: f64) -> (f64, f64) {
+        let (cu, cv, cx, cy) = self.centres();
+        let (dx, dy) = (x - cx, y - cy);
+        (cu + dx * self.cos - dy * self.sin, cv + dx * self.sin + dy * self.cos)
+    }
+
+    /// Rotated coordinates of source coordinates (the inverse of [`Self::to_source`]).
+    #[inline]
+    pub fn from_source(&self, u: f64, v: f64) -> (f64, f64) {
+        let (cu, cv, cx, cy) = self.centres();
+        let (du, dv) = (u - cu, v - cv);
+        (cx + du * self.cos + dv * self.sin, cy - du * self.sin + dv * self.cos)
+    }
+
+    /// Fills the rotated copy of `grid` by nearest neighbour: `depth` (`NaN` outside the source or
+    /// where it has no reading), `obstacle` (like `depth`, but 0 m, i.e. a sure collision, outside the
+    /// source: space the ROI does not cover is never assumed free) and `object`.
+    pub fn fill(&self, grid: &WorkingGrid, depth: &mut Vec<f32>, obstacle: &mut Vec<f32>, object: &mut Vec<bool>) {
+        let n = self.width * self.height;
+        depth.clear();
+        depth.resize(n, f32::NAN);
+        obstacle.clear();
+        obstacle.resize(n, 0.0);
+        object.clear();
+        object.resize(n, false);
+        let (sw, sh) = (self.src_width as f64, self.src_height as f64);
+        for y in 0..self.height {
+            // Walk the row incrementally: one step in x moves by (cos, sin) in the source.
+            let (mut u, mut v) = self.to_source(0.0, y as f64);
+            let row = y * self.width;
+            for x in 0..self.width {
+                let (ru, rv) = ((u + 0.5).floor(), (v + 0.5).floor());
+                if ru >= 0.0 && rv >= 0.0 && ru < sw && rv < sh {
+                    let s = rv as usize * self.src_width + ru as usize;
+                    depth[row + x] = grid.depth[s];
+                    obstacle[row + x] = grid.depth[s];
+                    object[row + x] = grid.object[s];
+                }
+                u += self.cos;
+                v += self.sin;
+            }
+        }
+    }
+}
+
+fn snap(x: f64) -> f64 {
+    if x.abs() < 1e-12 {
+        0.0
+    } else {
+        x
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn grid(width: usize, height: usize) -> WorkingGrid {
+        let depth: Vec<f32> = (0..width * height).map(|i| 1.0 + i as f32).collect();
+        WorkingGrid { scale: 1, u0: 0, v0: 0, width, height, depth, object: vec![true; width * height] }
+    }
+
+    #[test]
+    fn rotation_round_trips_known_points() {
+        for deg in [0.0, 15.0, 45.0, 90.0, 120.0, 165.0] {
+            let r = Rotation::new(f64::to_radians(deg), 31, 17);
+            for (u, v) in [(0.0, 0.0), (30.0, 16.0), (12.25, 3.5)] {
+                let (x, y) = r.from_source(u, v);
+                let (u2, v2) = r.to_source(x, y);
+                assert!((u - u2).abs() < 1e-9 && (v - v2).abs() < 1e-9, "{deg}: {u},{v}");
+                assert!(x > -0.5 && y > -0.5 && x < r.width as f64 && y < r.height as f64, "{deg}: inside");
+            }
+        }
+    }
+
+    #[test]
+    fn plus_x_in_the_rotated_grid_is_the_closing_direction() {
+        // theta = 90 deg: the closing line runs along +v, so a step in +x is a step in +v.
+        let r = Rotation::new(90f64.to_radians(), 10, 20);
+        let (u0, v0) = r.to_source(3.0, 4.0);
+        let (u1, v1) = r.to_source(4.0, 4.0);
+        assert!((u1 - u0).abs() < 1e-12 && (v1 - v0 - 1.0).abs() < 1e-12);
+        assert_eq!((r.width, r.height), (22, 12));
+        // theta = 30 deg: +x = (cos 30, sin 30) in (u, v).
+        let r = Rotation::new(30f64.to_radians(), 10, 20);
+        let (a, b) = (r.to_source(0.0, 0.0), r.to_source(1.0, 0.0));
+        assert!((b.0 - a.0 - 30f64.to_radians().cos()).abs() < 1e-12);
+        assert!((b.1 - a.1 - 0.5).abs() < 1e-12);
+    }
+
+    #[test]
+    fn zero_degrees_is_an_exact_copy_inside_an_obstacle_border_and_ninety_a_transpose() {
+        let g = grid(5, 3);
+        let (mut d, mut o, mut m) = (vec![], vec![], vec![]);
+        let r = Rotation::new(0.0, 5, 3);
+        r.fill(&g, &mut d, &mut o, &mut m);
+        assert_eq!((r.width, r.height), (7, 5));
+        for v in 0..3 {
+            assert_eq!(&d[(v + 1) * 7 + 1..(v + 1) * 7 + 6], &g.depth[v * 5..(v + 1) * 5]);
+        }
+        assert!(d[..7].iter().all(|z| z.is_nan()) && o[..7].iter().all(|&z| z == 0.0));
+        let r = Rotation::new(std::f64::consts::FRAC_PI_2, 5, 3);
+        r.fill(&g, &mut d, &mut o, &mut m);
+        assert_eq!((r.width, r.height), (5, 7));
+        // Rotated (x, y) reads source (u, v) with u = y-ish, v = x: check every sample against to_source.
+        for y in 1..r.height - 1 {
+            for x in 1..r.width - 1 {
+                let (u, v) = r.to_source(x as f64, y as f64);
+                let s = v.round() as usize * 5 + u.round() as usize;
+                assert_eq!(d[y * r.width + x], g.depth[s]);
+            }
+        }
+    }
+
+    #[test]
+    fn outside_the_source_is_no_reading_but_an_obstacle() {
+        let g = grid(8, 8);
+        let r = Rotation::new(45f64.to_radians(), 8, 8);
+        let (mut d, mut o, mut m) = (vec![], vec![], vec![]);
+        r.fill(&g, &mut d, &mut o, &mut m);
+        assert!(d[0].is_nan() && o[0] == 0.0 && !m[0], "corner of a 45-degree rotation is outside");
+        let centre = (r.height / 2) * r.width + r.width / 2;
+        assert!(d[centre].is_finite());
+    }
+
+    #[test]
+    fn pooling_keeps_the_nearest_reading_and_maps_back_to_block_centres() {
+        let mut data = vec![1.0f32; 6 * 4];
+        data[7] = 0.5; // (1, 1)
+        data[8] = f32::NAN; // (2, 1)
+        let depth = DepthMap::new(6, 4, data).unwrap();
+        let mut objects = Mask::filled(6, 4, false);
+        objects.set(1, 1, true);
+        let g = WorkingGrid::pool(&depth, Some(&objects), (0, 0, 6, 4), 2);
+        assert_eq!((g.width, g.height), (3, 2));
+        assert_eq!(g.depth[0], 0.5);
+        assert!(g.object[0] && !g.object[1]);
+        assert_eq!(g.depth[1], 1.0, "a hole in a block does not poison it");
+        assert_eq!(g.to_original(0.0, 0.0), (0.5, 0.5));
+        assert_eq!(g.from_original(2.5, 0.5), (1.0, 0.0));
+        let roi = WorkingGrid::pool(&depth, None, (1, 1, 6, 4), 2);
+        assert_eq!((roi.width, roi.height), (3, 2));
+        assert_eq!(roi.to_original(2.0, 1.0), (5.5, 3.5));
+    }
+}

@@ -1,0 +1,212 @@
+//! Graspability metrics and the score (paper section 3.4): proximity, convex height, linearity.
+//!
+//! Linearity of the gripped portion: a finger presses on the object along its whole width, so the
+//! contact edge should be present, straight and square to the closing line over the rows the finger
+//! covers. For each one-finger candidate, the same-side edges nearest to its contact in the finger's
+//! rows are collected and a line `x = a + b t` is fitted (least squares, t = row offset). Then
+//! - coverage = fraction of the finger's rows where the edge is found (a finger hanging past the end
+//!   of an object grips with part of its width only);
+//! - straightness = `1 / (1 + (rms / tolerance)^2)`, rms = residual of the fit in metres;
+//! - squareness = `cos^2` of the angle between the edge and the normal to the closing line
+//!   (`1 / (1 + b^2)`): an oblique contact lets the object slide out along it. Both edges square to
+//!   the closing line are also parallel, so this covers parallelism.
+//!
+//! A side's linearity is the product of the three; a pair's is the geometric mean of its two sides.
+//! The score is the weighted mean of the three normalised metrics (see [`Normaliser`]), in [0, 1].
+
+use super::edges::{Edge, Side};
+
+/// Edges of every row of a rotated map, flat, with the offsets of each row's first edge. Within a row
+/// the edges (runs that share at most an end sample) are in increasing x and so in increasing contact.
+#[derive(Clone, Debug, Default)]
+pub struct RowEdges {
+    /// All edges, row after row, each row's in increasing x.
+    pub edges: Vec<Edge>,
+    /// `edges[offsets[y]..offsets[y + 1]]` are row y's edges.
+    pub offsets: Vec<usize>,
+}
+
+impl RowEdges {
+    /// Empties the list, keeping the allocation.
+    pub fn clear(&mut self) {
+        self.edges.clear();
+        self.offsets.clear();
+        self.offsets.push(0);
+    }
+
+    /// Number of rows recorded.
+    pub fn rows(&self) -> usize {
+        self.offsets.len() - 1
+    }
+
+    /// Row y's edges.
+    pub fn row(&self, y: usize) -> &[Edge] {
+        &self.edges[self.offsets[y]..self.offsets[y + 1]]
+    }
+}
+
+/// The linearity of one side's contact edge, in [0, 1] (see the module docs), and the outermost far
+/// column of that edge over the finger's rows: a finger as wide as those rows first touches the
+/// object where it sticks out farthest, so that is where its free space starts.
+///
+/// `half_width` = the finger's rows on each side of row `y`; `search` = how far (samples) from the
+/// contact a neighbouring row's edge may be to count as the same edge; `metres_per_sample` converts
+/// the residual; `tolerance` is the residual (metres) at which straightness is 1/2.
+pub fn side_linearity(
+    rows: &RowEdges,
+    y: usize,
+    edge: &Edge,
+    half_width: usize,
+    search: f32,
+    metres_per_sample: f32,
+    tolerance: f32,
+) -> (f32, u32) {
+    let c = edge.contact();
+    let mut outermost = edge.far;
+    let (y0, y1) = (y.saturating_sub(half_width), (y + half_width).min(rows.rows() - 1));
+    // Running sums for the least-squares line x = a + b t.
+    let (mut n, mut st, mut sx, mut stt, mut stx, mut sxx) = (0f32, 0f32, 0f32, 0f32, 0f32, 0f32);
+    for r in y0..=y1 {
+        // A row's edges are in increasing contact column: look only near the contact.
+        let row = rows.row(r);
+        let at = row.partition_point(|e| e.contact() < c - search);
+        let best = row[at..]
+            .iter()
+            .take_while(|e| e.contact() <= c + search)
+            .filter(|e| e.side == edge.side)
+            .min_by(|a, b| (a.contact() - c).abs().total_cmp(&(b.contact() - c).abs()));
+        if let Some(e) = best.filter(|e| (e.contact() - c).abs() <= search) {
+            let x = e.contact();
+            outermost = match edge.side {
+                Side::Left => outermost.min(e.far),
+                Side::Right => outermost.max(e.far),
+            };
+            let t = r as f32 - y as f32;
+            n += 1.0;
+            st += t;
+            sx += x;
+            stt += t * t;
+            stx += t * x;
+            sxx += x * x;
+        }
+    }
+    let coverage = n / (2 * half_width + 1) as f32;
+    if n < 2.0 {
+        return (coverage, outermost);
+    }
+    let vt = stt - st * st / n;
+    let vx = (sxx - sx * sx / n).max(0.0);
+    let cov = stx - st * sx / n;
+    let (slope, residual_ss) = if vt > 0.0 { (cov / vt, (vx - cov * cov / vt).max(0.0)) } else { (0.0, vx) };
+    let rms = (residual_ss / n).sqrt() * metres_per_sample;
+    let straightness = 1.0 / (1.0 + (rms / tolerance).powi(2));
+    let squareness = 1.0 / (1.0 + slope * slope);
+    (coverage * straightness * squareness, outermost)
+}
+
+/// The pair's linearity from its two sides': their geometric mean.
+#[inline]
+pub fn pair_linearity(left: f32, right: f32) -> f32 {
+    (left * right).max(0.0).sqrt()
+}
+
+/// Normalises the score's parts: nearness to the camera over a frame's candidates (1 for the nearest
+/// top, 0 for the farthest; 1 for all when they are equally far), and convex height against a fixed
+/// scale (a portion `height_scale` tall or more scores 1). A fixed scale, not the frame's tallest,
+/// because one very tall edge (a bin wall, a flying pixel) would otherwise flatten every other
+/// candidate's height part.
+#[derive(Clone, Copy, Debug)]
+pub struct Normaliser {
+    z_near: f64,
+    z_far: f64,
+    height_scale: f64,
+}
+
+impl Normaliser {
+    /// From the candidates' tops `z_top` and the height that scores 1 (> 0).
+    pub fn new(z_tops: impl Iterator<Item = f64>, height_scale: f64) -> Self {
+        let mut n = Normaliser { z_near: f64::INFINITY, z_far: f64::NEG_INFINITY, height_scale };
+        for z in z_tops {
+            n.z_near = n.z_near.min(z);
+            n.z_far = n.z_far.max(z);
+        }
+        n
+    }
+
+    /// Proximity in [0, 1].
+    pub fn proximity(&self, z_top: f64) -> f64 {
+        let span = self.z_far - self.z_near;
+        if span > 1e-9 {
+            ((self.z_far - z_top) / span).clamp(0.0, 1.0)
+        } else {
+            1.0
+        }
+    }
+
+    /// Convex height in [0, 1].
+    pub fn height(&self, convex_height: f64) -> f64 {
+        (convex_height / self.height_scale).clamp(0.0, 1.0)
+    }
+}
+
+/// The weighted mean of the normalised parts (weights >= 0, not all zero: checked by validation).
+pub fn weighted_score(parts: [f64; 3], weights: [f64; 3]) -> f64 {
+    let total: f64 = weights.iter().sum();
+    parts.iter().zip(&weights).map(|(p, w)| p * w).sum::<f64>() / total
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn rows_with_left_edges(xs: &[Option<u32>]) -> RowEdges {
+        let mut r = RowEdges::default();
+        r.clear();
+        for x in xs {
+            if let Some(far) = x {
+                r.edges.push(Edge { side: Side::Left, far: *far, near: far + 1, z_top: 0.76, z_bottom: 0.8 });
+            }
+            r.offsets.push(r.edges.len());
+        }
+        r
+    }
+
+    #[test]
+    fn a_straight_square_edge_has_linearity_one() {
+        let rows = rows_with_left_edges(&[Some(10); 7]);
+        let e = rows.row(3)[0];
+        let (l, outer) = side_linearity(&rows, 3, &e, 3, 3.0, 0.002, 0.002);
+        assert_eq!(outer, 10);
+        assert!((l - 1.0).abs() < 1e-6, "{l}");
+    }
+
+    #[test]
+    fn oblique_ragged_and_short_edges_score_lower() {
+        let straight = rows_with_left_edges(&[Some(10); 7]);
+        let e = straight.row(3)[0];
+        let oblique = rows_with_left_edges(&[7, 8, 9, 10, 11, 12, 13].map(Some));
+        let (l, outer) = side_linearity(&oblique, 3, &oblique.row(3)[0], 3, 3.5, 0.002, 0.002);
+        assert_eq!(outer, 7, "the finger touches first where the edge sticks out most");
+        assert!((l - 0.5).abs() < 1e-5, "45 degrees off square: cos^2 = 1/2, got {l}");
+        let ragged = rows_with_left_edges(&[10, 12, 10, 12, 10, 12, 10].map(Some));
+        let (l, _) = side_linearity(&ragged, 3, &ragged.row(3)[0], 3, 3.0, 0.002, 0.002);
+        assert!(l < 0.7, "{l}");
+        let short = rows_with_left_edges(&[None, None, None, Some(10), Some(10), Some(10), Some(10)]);
+        let (l, _) = side_linearity(&short, 3, &short.row(3)[0], 3, 3.0, 0.002, 0.002);
+        assert!((l - 4.0 / 7.0).abs() < 1e-6, "coverage 4 of 7 rows: {l}");
+        assert_eq!(side_linearity(&straight, 3, &e, 0, 3.0, 0.002, 0.002), (1.0, 10), "one row: coverage only");
+    }
+
+    #[test]
+    fn normalised_parts_and_score_stay_in_unit_range() {
+        let n = Normaliser::new([0.70, 0.75, 0.80].into_iter(), 0.03);
+        assert_eq!(n.proximity(0.70), 1.0);
+        assert_eq!(n.proximity(0.80), 0.0);
+        assert!((n.proximity(0.75) - 0.5).abs() < 1e-9);
+        assert_eq!(n.height(0.04), 1.0);
+        assert!((n.height(0.015) - 0.5).abs() < 1e-12);
+        assert!((weighted_score([1.0, 0.5, 0.0], [1.0, 1.0, 2.0]) - 0.375).abs() < 1e-12);
+        let single = Normaliser::new([0.7].into_iter(), 0.03);
+        assert_eq!((single.proximity(0.7), single.height(0.0)), (1.0, 0.0));
+    }
+}

@@ -1,0 +1,244 @@
+//! The `grasptune` binary against the contract: JSON fields, output files, and bad input that must end
+//! in one line on stderr, a non-zero exit, no panic and no output file.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+use grasptune::depth::{write_depth_png16, DepthMap, Intrinsics};
+use grasptune::sim::{render, Camera, Scene};
+
+fn bin() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_grasptune"))
+}
+
+fn run(args: &[&str]) -> Output {
+    bin().args(args).output().expect("the binary runs")
+}
+
+/// A rendered 320x240 frame of a 40 x 100 x 40 mm box on a floor 0.8 m below the camera, written as
+/// a millimetre PNG with a project-JSON intrinsics file.
+fn box_frame(dir: &Path) -> (PathBuf, PathBuf) {
+    let k = Intrinsics::new(320, 240, 300.0, 300.0, 159.5, 119.5).unwrap();
+    let scene = Scene::new().with_floor().with_box_on_floor(1, [0.0, 0.0], [0.04, 0.1, 0.04], 0.0);
+    let r = render(&scene, &Camera::looking_down(k, 0.8));
+    let depth = dir.join("box.png");
+    write_depth_png16(&depth, &r.depth, 0.001).unwrap();
+    let intr = dir.join("k.json");
+    std::fs::write(&intr, serde_json::to_string(&k).unwrap()).unwrap();
+    (depth, intr)
+}
+
+/// Asserts a clean failure: non-zero exit, one line on stderr mentioning `needle`, no panic.
+fn assert_clean_failure(out: &Output, needle: &str) {
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success(), "expected failure, stderr: {stderr}");
+    assert!(!stderr.contains("panicked"), "panic: {stderr}");
+    assert_eq!(stderr.trim_end().lines().count(), 1, "one line: {stderr}");
+    assert!(stderr.contains(needle), "`{needle}` not in: {stderr}");
+    assert!(out.stdout.is_empty(), "no partial output on stdout");
+}
+
+#[test]
+fn detect_prints_the_contract_json_for_both_hands() {
+    let dir = tempfile::tempdir().unwrap();
+    let (depth, intr) = box_frame(dir.path());
+    for hand in ["two-finger", "suction"] {
+        let out = run(&[
+            "detect",
+            "--hand",
+            hand,
+            "--depth",
+            depth.to_str().unwrap(),
+            "--intrinsics",
+            intr.to_str().unwrap(),
+            "--remove-floor",
+            "0.005",
+            "--top",
+            "3",
+        ]);
+        assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+        let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+        assert_eq!(v["hand"], hand);
+        assert_eq!(v["units"], "m");
+        assert_eq!(v["frame"], "camera: x right, y down, z forward");
+        assert_eq!(v["image"]["width"], 320);
+        assert!(v["elapsed_ms"].as_f64().unwrap() >= 0.0);
+        let grasps = v["grasps"].as_array().unwrap();
+        assert!(!grasps.is_empty() && grasps.len() <= 3, "{hand}: {} grasps", grasps.len());
+        assert_eq!(grasps[0]["rank"], 1);
+        let keys: &[&str] = if hand == "two-finger" {
+            &["u", "v", "position", "score", "angle", "opening_width", "convex_height", "linearity"]
+        } else {
+            &["u", "v", "position", "score", "approach", "region", "area"]
+        };
+        for k in keys {
+            assert!(!grasps[0][k].is_null(), "{hand}: field {k} missing");
+        }
+        // The box is the only object: the best grasp is on it (image centre +- the box's half length).
+        let (u, v) = (grasps[0]["u"].as_f64().unwrap(), grasps[0]["v"].as_f64().unwrap());
+        assert!((u - 159.5).abs() < 25.0 && (v - 119.5).abs() < 40.0, "{hand}: best grasp at ({u}, {v})");
+    }
+}
+
+#[test]
+fn detect_writes_csv_json_and_overlay_files() {
+    let dir = tempfile::tempdir().unwrap();
+    let (depth, intr) = box_frame(dir.path());
+    let csv = dir.path().join("g.csv");
+    let png = dir.path().join("o.png");
+    let out = run(&[
+        "detect",
+        "--hand",
+        "two-finger",
+        "--depth",
+        depth.to_str().unwrap(),
+        "--intrinsics",
+        intr.to_str().unwrap(),
+        "--remove-floor",
+        "0.005",
+        "--output",
+        csv.to_str().unwrap(),
+        "--overlay",
+        png.to_str().unwrap(),
+    ]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(out.stdout.is_empty(), "with --output nothing goes to stdout");
+    let text = std::fs::read_to_string(&csv).unwrap();
+    assert!(text.starts_with("rank,u,v,x,y,z,score,angle,opening_width"), "{text}");
+    let img = image::open(&png).unwrap();
+    assert_eq!((img.width(), img.height()), (320, 240));
+}
+
+#[test]
+fn intrinsics_from_flags_work_and_missing_intrinsics_are_named() {
+    let dir = tempfile::tempdir().unwrap();
+    let (depth, _) = box_frame(dir.path());
+    let d = depth.to_str().unwrap();
+    let ok = run(&[
+        "detect", "--hand", "suction", "--depth", d, "--fx", "300", "--fy", "300", "--cx", "159.5", "--cy", "119.5",
+    ]);
+    assert!(ok.status.success(), "{}", String::from_utf8_lossy(&ok.stderr));
+    assert_clean_failure(&run(&["detect", "--hand", "suction", "--depth", d]), "intrinsics");
+    assert_clean_failure(&run(&["detect", "--hand", "suction", "--depth", d, "--fx", "300"]), "--fy");
+}
+
+#[test]
+fn bad_input_files_fail_cleanly_without_output() {
+    let dir = tempfile::tempdir().unwrap();
+    let (depth, intr) = box_frame(dir.path());
+    let i = intr.to_str().unwrap();
+    let bytes = std::fs::read(&depth).unwrap();
+    let cases: Vec<(&str, Vec<u8>)> = vec![
+        ("truncated.png", bytes[..bytes.len() / 2].to_vec()),
+        ("empty.png", vec![]),
+        ("text.png", b"this is not a depth image\n".to_vec()),
+    ];
+    let output = dir.path().join("out.json");
+    for (name, content) in cases {
+        let p = dir.path().join(name);
+        std::fs::write(&p, content).unwrap();
+        let out = run(&[
+            "detect",
+            "--hand",
+            "two-finger",
+            "--depth",
+            p.to_str().unwrap(),
+            "--intrinsics",
+            i,
+            "--output",
+            output.to_str().unwrap(),
+        ]);
+        assert_clean_failure(&out, name);
+        assert!(!output.exists(), "{name}: no output file");
+    }
+    // An 8-bit RGB PNG and a 1x1 image.
+    let rgb = dir.path().join("rgb.png");
+    image::RgbImage::new(320, 240).save(&rgb).unwrap();
+    assert_clean_failure(
+        &run(&["detect", "--hand", "two-finger", "--depth", rgb.to_str().unwrap(), "--intrinsics", i]),
+        "rgb.png",
+    );
+    let tiny = dir.path().join("tiny.png");
+    write_depth_png16(&tiny, &DepthMap::filled(1, 1, 0.8).unwrap(), 0.001).unwrap();
+    assert_clean_failure(
+        &run(&[
+            "detect",
+            "--hand",
+            "two-finger",
+            "--depth",
+            tiny.to_str().unwrap(),
+            "--fx",
+            "1",
+            "--fy",
+            "1",
+            "--cx",
+            "0",
+            "--cy",
+            "0",
+        ]),
+        "tiny.png",
+    );
+    // Intrinsics for another image size.
+    let wrong = dir.path().join("wrong.json");
+    std::fs::write(&wrong, r#"{"width":640,"height":480,"fx":600,"fy":600,"cx":320,"cy":240}"#).unwrap();
+    assert_clean_failure(
+        &run(&[
+            "detect",
+            "--hand",
+            "two-finger",
+            "--depth",
+            depth.to_str().unwrap(),
+            "--intrinsics",
+            wrong.to_str().unwrap(),
+        ]),
+        "640",
+    );
+}
+
+#[test]
+fn bad_configs_name_the_key_and_fail_cleanly() {
+    let dir = tempfile::tempdir().unwrap();
+    let (depth, intr) = box_frame(dir.path());
+    let cases = [
+        ("neg.toml", "[two_finger]\nfinger_width = -0.01\n", "two_finger.finger_width"),
+        ("unknown.toml", "[two_finger]\nfinger_widht = 0.01\n", "finger_widht"),
+        ("nan.toml", "[suction]\ncup_radius = nan\n", "suction.cup_radius"),
+        ("syntax.toml", "[two_finger\n", "syntax.toml"),
+    ];
+    let png = dir.path().join("o.png");
+    for (name, text, needle) in cases {
+        let p = dir.path().join(name);
+        std::fs::write(&p, text).unwrap();
+        let out = run(&[
+            "detect",
+            "--hand",
+            "two-finger",
+            "--depth",
+            depth.to_str().unwrap(),
+            "--intrinsics",
+            intr.to_str().unwrap(),
+            "--config",
+            p.to_str().unwrap(),
+            "--overlay",
+            png.to_str().unwrap(),
+        ]);
+        assert_clean_failure(&out, needle);
+        assert!(!png.exists(), "{name}: no overlay written");
+    }
+}
+
+#[test]
+fn absurd_flags_are_refused() {
+    let dir = tempfile::tempdir().unwrap();
+    let (depth, intr) = box_frame(dir.path());
+    let (d, i) = (depth.to_str().unwrap(), intr.to_str().unwrap());
+    let base = ["detect", "--hand", "suction", "--depth", d, "--intrinsics", i];
+    let with = |extra: &[&str]| run(&[&base[..], extra].concat());
+    assert_clean_failure(&with(&["--depth-scale=-1"]), "depth");
+    assert_clean_failure(&with(&["--roi", "0,0,999,999"]), "roi");
+    assert_clean_failure(&with(&["--top", "0"]), "--top");
+    assert_clean_failure(&with(&["--remove-floor", "nan"]), "floor");
+    assert_clean_failure(&with(&["--max-pixels", "100"]), "limit");
+    assert_clean_failure(&run(&["detect", "--hand", "three-finger", "--depth", d, "--intrinsics", i]), "three-finger");
+    assert_clean_failure(&run(&["detect", "--hand", "suction", "--depth", d, "--intrinsics", i, "--bogus"]), "--bogus");
+}
