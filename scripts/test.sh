@@ -1,8 +1,19 @@
 #!/usr/bin/env bash
-# The project's one test command: every Rust test of the workspace (unit, integration, doc tests).
+# The project's one test command: every Rust test of the workspace (unit, integration, doc tests),
+# then the Python bindings' tests (a venv in python/.venv, the extension built by maturin).
 # Tests that read the real frames in ../shared/data skip with a message when that folder is absent.
 set -euo pipefail
 cd "$(dirname "$0")/.."
+root="$PWD"
 export CARGO_TERM_COLOR="${CARGO_TERM_COLOR:-never}"
+
 cargo test --workspace --all-targets --locked
 cargo test --workspace --doc --locked
+
+# Python: the extension shares target/ (same dev profile), so only pyo3 and the bindings compile anew.
+venv="$root/python/.venv"
+[ -x "$venv/bin/python" ] || python3 -m venv "$venv"
+"$venv/bin/pip" install --quiet --disable-pip-version-check "maturin>=1.9.4,<2" numpy pytest
+VIRTUAL_ENV="$venv" CARGO_TARGET_DIR="$root/target" "$venv/bin/maturin" develop --quiet -m python/Cargo.toml
+# The CLI-comparison tests run the binary that cargo test built.
+GRASPTUNE_BIN="$root/target/debug/grasptune" "$venv/bin/pytest" -q python/tests
