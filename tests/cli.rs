@@ -242,3 +242,65 @@ fn absurd_flags_are_refused() {
     assert_clean_failure(&run(&["detect", "--hand", "three-finger", "--depth", d, "--intrinsics", i]), "three-finger");
     assert_clean_failure(&run(&["detect", "--hand", "suction", "--depth", d, "--intrinsics", i, "--bogus"]), "--bogus");
 }
+
+#[test]
+fn judge_scores_detect_output_against_a_dataset_and_matches_eval() {
+    // One shipped scene, detected with the CLI, judged by `judge`; the verdict equals eval's.
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let ds = grasptune::dataset::Dataset::open(root.join("datasets/nugget")).unwrap();
+    let scene = ds.load_scene(0).unwrap();
+    let dir = tempfile::tempdir().unwrap();
+    let one = dir.path().join("one");
+    std::fs::create_dir_all(one.join("scenes")).unwrap();
+    // A one-scene copy of the dataset.
+    std::fs::copy(root.join("datasets/nugget/dataset.toml"), one.join("dataset.toml")).unwrap();
+    let src = root.join("datasets/nugget/scenes").join(&scene.name);
+    let dst = one.join("scenes").join(&scene.name);
+    std::fs::create_dir_all(&dst).unwrap();
+    for f in std::fs::read_dir(&src).unwrap() {
+        let f = f.unwrap();
+        std::fs::copy(f.path(), dst.join(f.file_name())).unwrap();
+    }
+    let k = scene.intrinsics;
+    let opts = grasptune::objective::EvalOptions::default();
+    let eval_scene = grasptune::objective::EvalScene::from_loaded(&scene, &opts);
+    let mask = eval_scene.workspace.clone().expect("geometry scenes carry the bin workspace");
+    let mask_png = dir.path().join("mask.png");
+    image::GrayImage::from_fn(k.width as u32, k.height as u32, |u, v| {
+        image::Luma([if mask.at(u as usize, v as usize) { 255 } else { 0 }])
+    })
+    .save(&mask_png)
+    .unwrap();
+    let grasps = dir.path().join("grasps");
+    std::fs::create_dir_all(&grasps).unwrap();
+    let intr = dir.path().join("k.json");
+    std::fs::write(&intr, serde_json::to_string(&k).unwrap()).unwrap();
+    let out = run(&[
+        "detect",
+        "--hand",
+        "two-finger",
+        "--depth",
+        src.join("depth.png").to_str().unwrap(),
+        "--intrinsics",
+        intr.to_str().unwrap(),
+        "--mask",
+        mask_png.to_str().unwrap(),
+        "--output",
+        grasps.join(format!("{}.json", scene.name)).to_str().unwrap(),
+    ]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let judged = run(&["judge", "--dataset", one.to_str().unwrap(), "--grasps", grasps.to_str().unwrap()]);
+    assert!(judged.status.success(), "{}", String::from_utf8_lossy(&judged.stderr));
+    let text = String::from_utf8_lossy(&judged.stdout);
+    let params = grasptune::objective::HandParams::TwoFinger(Default::default());
+    let m = grasptune::objective::evaluate(&[eval_scene], &params, &opts, false).unwrap();
+    let expected = if m.top1_success > 0.5 { "1/1" } else { "0/1" };
+    assert!(text.contains(expected), "judge says {text}, eval says {}", m.top1_success);
+    // A folder without grasps files for the dataset's scenes is an error, not a 0 % score.
+    let empty = dir.path().join("empty");
+    std::fs::create_dir_all(&empty).unwrap();
+    assert_clean_failure(
+        &run(&["judge", "--dataset", one.to_str().unwrap(), "--grasps", empty.to_str().unwrap()]),
+        "grasps file",
+    );
+}

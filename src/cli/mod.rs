@@ -4,6 +4,7 @@
 mod detect;
 mod eval;
 mod input;
+mod judge;
 mod progress;
 mod synth;
 mod tune;
@@ -28,6 +29,8 @@ enum Command {
     Synth(synth::SynthArgs),
     /// Score a parameter set on a dataset or on built-in synthetic scenes.
     Eval(eval::EvalArgs),
+    /// Score grasps from any detector (detect JSON, one file per scene) against a dataset's truth.
+    Judge(judge::JudgeArgs),
     /// Tune the estimator's parameters per object type and export the config and reports.
     Tune(tune::TuneArgs),
 }
@@ -54,6 +57,7 @@ pub fn main() -> ExitCode {
         Command::Synth(args) => synth::run(args),
         Command::Eval(args) => eval::run(args),
         Command::Tune(args) => tune::run(args),
+        Command::Judge(args) => judge::run(args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -278,7 +278,7 @@ pub struct Metrics {
 
 /// The verdict of grasp `c` on `scene` against its best truth for the hand; `Ok(None)` when the truth
 /// cannot say (an unknown suction label).
-fn judge_candidate(scene: &EvalScene, c: &Candidate, judge: &JudgeParams) -> Result<Option<Verdict>> {
+pub fn judge_candidate(scene: &EvalScene, c: &Candidate, judge: &JudgeParams) -> Result<Option<Verdict>> {
     let (w, h) = (scene.depth.width(), scene.depth.height());
     if let Some(pile) = &scene.pile {
         return Ok(Some(c.judge(&pile.scene, &pile.camera, judge)));
