@@ -108,27 +108,18 @@ pub fn importance_plot(path: &Path, title: &str, items: &[(String, f64)]) -> Res
     {
         let root = BitMapBackend::with_buffer(&mut buf, SIZE).into_drawing_area();
         root.fill(&WHITE).map_err(|e| plot_err(path, e))?;
-        let names: Vec<String> = items.iter().map(|(s, _)| s.clone()).collect();
         let mut chart = ChartBuilder::on(&root)
             .caption(title, (FONT, 22))
             .margin(14)
             .x_label_area_size(40)
-            .y_label_area_size(230)
-            .build_cartesian_2d(0f64..max * 1.1, 0f64..n as f64)
+            .y_label_area_size(10)
+            .build_cartesian_2d(0f64..max * 1.7, 0f64..n as f64)
             .map_err(|e| plot_err(path, e))?;
         chart
             .configure_mesh()
             .disable_y_mesh()
+            .disable_y_axis()
             .x_desc("share of explained variance")
-            .y_labels(n)
-            .y_label_formatter(&|y| {
-                let i = (n as f64 - y - 0.5).round();
-                if i >= 0.0 && (i as usize) < names.len() && (y.fract() - 0.5).abs() < 0.26 {
-                    names[i as usize].clone()
-                } else {
-                    String::new()
-                }
-            })
             .label_style((FONT, 14))
             .draw()
             .map_err(|e| plot_err(path, e))?;
@@ -136,6 +127,13 @@ pub fn importance_plot(path: &Path, title: &str, items: &[(String, f64)]) -> Res
             .draw_series(items.iter().enumerate().map(|(i, (_, v))| {
                 let y = (n - 1 - i) as f64;
                 Rectangle::new([(0.0, y + 0.15), (*v, y + 0.85)], BLUE.mix(0.7).filled())
+            }))
+            .map_err(|e| plot_err(path, e))?;
+        // Names beside their bars: a categorical axis would need one tick per bar centre.
+        chart
+            .draw_series(items.iter().enumerate().map(|(i, (name, v))| {
+                let y = (n - 1 - i) as f64 + 0.5;
+                Text::new(format!("{name} {v:.2}"), (*v + max * 0.02, y + 0.2), (FONT, 14).into_font())
             }))
             .map_err(|e| plot_err(path, e))?;
         root.present().map_err(|e| plot_err(path, e))?;
@@ -170,36 +168,5 @@ mod tests {
         let q = dir.path().join("imp.png");
         importance_plot(&q, "importance", &[("edge_threshold".into(), 0.6), ("cup_radius".into(), 0.4)]).unwrap();
         assert!(q.exists());
-    }
-}
-
-#[cfg(test)]
-mod look {
-    #[test]
-    #[ignore]
-    fn write_sample_plots_to_tmp() {
-        let runs = vec![
-            ("tpe".to_string(), (0..60).map(|i| 0.5 + 0.4 * (1.0 - (-(i as f64) / 15.0).exp())).collect()),
-            ("random".to_string(), (0..60).map(|i| 0.4 + 0.3 * ((i * 7919 % 61) as f64 / 61.0)).collect()),
-        ];
-        super::best_so_far_plot(
-            std::path::Path::new("/tmp/look_best.png"),
-            "nugget / two-finger: best so far",
-            &runs,
-            true,
-            "top-1 success",
-        )
-        .unwrap();
-        super::importance_plot(
-            std::path::Path::new("/tmp/look_imp.png"),
-            "nugget: parameter importance",
-            &[
-                ("edge_threshold".into(), 0.45),
-                ("min_convex_height".into(), 0.3),
-                ("finger_width".into(), 0.15),
-                ("merge_radius".into(), 0.1),
-            ],
-        )
-        .unwrap();
     }
 }
