@@ -106,12 +106,7 @@ pub fn run(args: EvalArgs) -> Result<()> {
         Some(m)
     };
 
-    println!(
-        "eval {} ({hand}), {} scenes, config: {}",
-        source_name(&source),
-        set.scenes.len(),
-        config_name(&args.config)
-    );
+    println!("eval {} ({hand}), {} scenes, config: {}", source.describe(), set.scenes.len(), config_name(&args.config));
     println!("  top-1 success      {}", rate(top1.top1_success, top1.top1_tries));
     match &clearing {
         Some(c) => println!(
@@ -132,10 +127,6 @@ pub fn run(args: EvalArgs) -> Result<()> {
         println!("  per-scene report   {}", p.display());
     }
     Ok(())
-}
-
-fn source_name(s: &SceneSource) -> String {
-    s.describe()
 }
 
 fn config_name(p: &Option<PathBuf>) -> String {

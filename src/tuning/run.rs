@@ -226,9 +226,6 @@ fn validate(opts: &TuneOptions) -> Result<()> {
             return Err(Error::param("--max-ms-per-frame", format!("must be finite and > 0, got {ms}")));
         }
     }
-    if opts.eval.objective == Objective::Clearing && matches!(opts.source, SceneSource::Dataset(_)) {
-        // Allowed, but only geometry datasets can run episodes: evaluate_scene says so per scene.
-    }
     sampler_by_name(&opts.sampler).map_err(|e| Error::param("--sampler", e.to_string()))?;
     opts.eval.validate()
 }
