@@ -304,3 +304,24 @@ fn judge_scores_detect_output_against_a_dataset_and_matches_eval() {
         "grasps file",
     );
 }
+
+#[test]
+fn eval_overlays_write_one_annotated_png_per_scene() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let dir = tempfile::tempdir().unwrap();
+    let overlays = dir.path().join("overlays");
+    let ds = root.join("datasets/nugget");
+    let out =
+        run(&["eval", "--dataset", ds.to_str().unwrap(), "--no-clearing", "--overlays", overlays.to_str().unwrap()]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let scenes = grasptune::dataset::Dataset::open(&ds).unwrap().len();
+    let pngs: Vec<_> = std::fs::read_dir(&overlays).unwrap().map(|e| e.unwrap().path()).collect();
+    assert_eq!(pngs.len(), scenes, "{pngs:?}");
+    for p in pngs {
+        let img = image::open(&p).unwrap().into_rgb8();
+        assert_eq!((img.width(), img.height()), (640, 480));
+        // The left finger's red is drawn for every scene with a grasp; the depth colours never are pure.
+        let red = img.pixels().filter(|px| px.0 == [230, 40, 40]).count();
+        assert!(red > 10, "{}: no finger drawn", p.display());
+    }
+}

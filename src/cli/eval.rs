@@ -12,6 +12,7 @@ use grasptune::tuning::{build_scenes, SceneSource};
 use grasptune::{Error, Result};
 
 use super::progress::bar;
+use super::verdict_overlays;
 
 /// Where the scenes come from: a dataset folder or synthetic scenes of one object type.
 #[derive(Args, Debug, Clone)]
@@ -66,6 +67,10 @@ pub struct EvalArgs {
     /// Seed of the clearing episodes' sensor noise.
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
+    /// Also write one overlay PNG per scene into this folder: the top 5 grasps with the judge's
+    /// verdict (`ok` or the failure reason) beside each.
+    #[arg(long, value_name = "DIR")]
+    pub overlays: Option<PathBuf>,
 }
 
 /// Runs `eval`.
@@ -122,6 +127,10 @@ pub fn run(args: EvalArgs) -> Result<()> {
         println!("  clearing failures  {}", failures(c));
     }
     println!("  time per frame     {:.1} ms (median)", top1.ms_per_frame);
+    if let Some(dir) = &args.overlays {
+        verdict_overlays::write(&set.scenes, &params, &options, dir)?;
+        println!("  overlays           {}/<scene>.png", dir.display());
+    }
     if let Some(p) = &args.report {
         write_atomic(p, &per_scene_csv(&top1, clearing.as_ref())?)?;
         println!("  per-scene report   {}", p.display());

@@ -8,6 +8,7 @@ mod judge;
 mod progress;
 mod synth;
 mod tune;
+mod verdict_overlays;
 
 use std::process::ExitCode;
 

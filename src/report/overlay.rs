@@ -163,6 +163,13 @@ pub fn suction_overlay(
     img
 }
 
+/// Writes `text` beside image point `(u, v)` (e.g. a judge's verdict next to a grasp's centre), in the
+/// overlay's label style.
+pub fn annotate(img: &mut RgbImage, u: f64, v: f64, text: &str) {
+    let size = 0.8 * label_size(img);
+    label(img, u + 4.0, v + 2.0, text, size);
+}
+
 fn label_size(img: &RgbImage) -> f32 {
     (img.height() as f32 / 32.0).clamp(10.0, 28.0)
 }
