@@ -502,3 +502,20 @@ fn real_suction_frame_top_grasps_lie_on_foreground() {
     }
     let _ = Tunable::validate(&SuctionParams::default());
 }
+
+#[test]
+fn the_box_on_top_of_the_pile_ranks_before_an_equal_box_lower_down() {
+    // Two identical 80 x 60 mm tops, one 60 mm above the floor and one 15 mm: every other metric ties,
+    // so the depth below the pile's top decides (the lower one is 45 mm down: grade C by default).
+    let params = SuctionParams::default();
+    let scene = Scene::new()
+        .with_floor()
+        .with_box_on_floor(1, [-0.07, 0.0], [0.08, 0.06, 0.015], 0.0)
+        .with_box_on_floor(2, [0.07, 0.0], [0.08, 0.06, 0.06], 0.0);
+    let (r, det) = run(&scene, &params);
+    assert_grasps_sane(&det);
+    assert!(det.grasps.len() >= 2, "{:?}", det.grasps);
+    assert_eq!(r.instance[pixel_index(&det.grasps[0], 640)], 2, "the higher box first: {:?}", det.grasps);
+    assert_eq!(r.instance[pixel_index(&det.grasps[1], 640)], 1);
+    assert!(det.grasps[0].score > det.grasps[1].score, "{:?}", det.grasps);
+}

@@ -9,8 +9,8 @@
 //!    the threshold on object pixels;
 //! 3. [`watershed`] + [`segment`]: connected flat areas, split at necks by a distance-transform marker
 //!    watershed, areas smaller than the cup dropped;
-//! 4. [`score`]: per-pixel grades A / B / C of distance to centroid, normal variance and approach angle,
-//!    score = #A - #C;
+//! 4. [`score`]: per-pixel grades A / B / C of distance to centroid, normal variance, approach angle and
+//!    depth below the top of the pile, score = #A - #C;
 //! 5. [`interference`]: each region's pixels best first until the cup seals and the tool body is free;
 //! 6. [`rank`]: the regions' candidates by score, then the tie-break metric.
 //!
@@ -141,10 +141,11 @@ pub fn detect(
 
     let hand = Hand::of(params);
     let max_angle = params.max_approach_angle_deg.to_radians();
+    let top_z = score::pile_top(&cloud, &regions).unwrap_or(0.0);
     let walks: Vec<(usize, Option<rank::Candidate>)> = regions
         .par_iter()
         .map(|region| {
-            let scores = score::score_region(&cloud, &normals, &variance, region, params);
+            let scores = score::score_region(&cloud, &normals, &variance, region, top_z, params);
             let walk = interference::first_free(
                 &cloud,
                 &normals,

@@ -88,6 +88,12 @@ pub struct SuctionParams {
     pub approach_angle_a_deg: f64,
     /// Grade C when the approach is farther than this from the camera axis (degrees). Default 30.
     pub approach_angle_c_deg: f64,
+    /// Grade A when the point lies at most this far behind the top of the pile (the nearest flat point
+    /// of the frame) along the camera axis (m). Default 0.015.
+    pub depth_below_top_a: f64,
+    /// Grade C when the point lies farther than this behind the top of the pile (m). Default 0.04: an
+    /// object that deep in a pile is usually held down by the ones above it.
+    pub depth_below_top_c: f64,
     /// Pixels whose approach is farther than this from the camera axis are never tried (degrees):
     /// what the arm can reach. Default 45.
     pub max_approach_angle_deg: f64,
@@ -115,6 +121,8 @@ impl Default for SuctionParams {
             variance_c: 0.002,
             approach_angle_a_deg: 10.0,
             approach_angle_c_deg: 30.0,
+            depth_below_top_a: 0.015,
+            depth_below_top_c: 0.04,
             max_approach_angle_deg: 45.0,
             tie_break: TieBreak::CentroidDistance,
             max_trials: 200,
@@ -124,7 +132,7 @@ impl Default for SuctionParams {
 
 /// The searchable parameters. The A and C ranges of each metric do not overlap, so that every sample
 /// of the space is valid.
-const SPACE: [ParamSpec; 14] = [
+const SPACE: [ParamSpec; 16] = [
     ParamSpec::float("working_resolution", 0.001, 0.004, "m", "side of a working pixel"),
     ParamSpec::float("normal_window", 0.004, 0.03, "m", "plane-fit window side"),
     ParamSpec::float("variance_window", 0.004, 0.03, "m", "normal-variance window side"),
@@ -137,6 +145,8 @@ const SPACE: [ParamSpec; 14] = [
     ParamSpec::log_float("variance_c", 1e-3, 0.05, "", "grade C normal variance"),
     ParamSpec::float("approach_angle_a_deg", 2.0, 15.0, "deg", "grade A approach angle"),
     ParamSpec::float("approach_angle_c_deg", 15.0, 45.0, "deg", "grade C approach angle"),
+    ParamSpec::float("depth_below_top_a", 0.002, 0.03, "m", "grade A depth below the pile's top"),
+    ParamSpec::float("depth_below_top_c", 0.03, 0.15, "m", "grade C depth below the pile's top"),
     ParamSpec::float("max_approach_angle_deg", 20.0, 70.0, "deg", "steepest approach tried"),
     ParamSpec {
         name: "tie_break",
@@ -183,6 +193,8 @@ float_fields!(
     variance_c,
     approach_angle_a_deg,
     approach_angle_c_deg,
+    depth_below_top_a,
+    depth_below_top_c,
     max_approach_angle_deg,
 );
 
@@ -238,7 +250,7 @@ impl Tunable for SuctionParams {
 
     fn validate(&self) -> Result<()> {
         let t = Self::TABLE;
-        let ranges: [(&str, f64, f64, f64); 16] = [
+        let ranges: [(&str, f64, f64, f64); 18] = [
             ("working_resolution", self.working_resolution, 0.0, 0.02),
             ("normal_window", self.normal_window, 1e-4, 0.2),
             ("variance_window", self.variance_window, 1e-4, 0.2),
@@ -254,6 +266,8 @@ impl Tunable for SuctionParams {
             ("variance_c", self.variance_c, 0.0, 1.0),
             ("approach_angle_a_deg", self.approach_angle_a_deg, 0.0, 90.0),
             ("approach_angle_c_deg", self.approach_angle_c_deg, 0.0, 90.0),
+            ("depth_below_top_a", self.depth_below_top_a, 0.0, 1.0),
+            ("depth_below_top_c", self.depth_below_top_c, 0.0, 1.0),
             ("max_approach_angle_deg", self.max_approach_angle_deg, 0.0, 89.0),
         ];
         for (name, value, low, high) in ranges {
@@ -267,6 +281,7 @@ impl Tunable for SuctionParams {
             ("centroid_distance_a", self.centroid_distance_a, "centroid_distance_c", self.centroid_distance_c),
             ("variance_a", self.variance_a, "variance_c", self.variance_c),
             ("approach_angle_a_deg", self.approach_angle_a_deg, "approach_angle_c_deg", self.approach_angle_c_deg),
+            ("depth_below_top_a", self.depth_below_top_a, "depth_below_top_c", self.depth_below_top_c),
         ] {
             if a > c {
                 return Err(Error::param(

@@ -1,10 +1,13 @@
 //! Grade scores of the pixels of a flat region (paper section 4.3).
 //!
-//! Each pixel gets three metrics, all "smaller is better": the 3D distance from its point to the
+//! Each pixel gets four metrics, all "smaller is better": the 3D distance from its point to the
 //! region's centroid (a cup at the middle holds the object balanced), its normal variance (how flat),
-//! and its approach angle (between the approach and the camera axis: how far the arm must tilt). Each
+//! its approach angle (between the approach and the camera axis: how far the arm must tilt), and its
+//! depth below the top of the pile (the nearest flat point of the frame, along the camera axis). The
+//! paper names the first three "such as"; the fourth is the suction counterpart of the two-finger
+//! proximity term: in a pile, an object lower down is usually held by the ones on top of it. Each
 //! metric is graded A (at most the A threshold), C (above the C threshold) or B; the score is
-//! `#A - #C`, from -3 to 3. The order in which pixels are tried is by score, then by the tie-break
+//! `#A - #C`, from -4 to 4. The order in which pixels are tried is by score, then by the tie-break
 //! metric, then by pixel index (so that the order is total and runs are reproducible).
 
 use std::cmp::Ordering;
@@ -26,6 +29,8 @@ pub struct PixelScore {
     pub normal_variance: f32,
     /// Angle between the approach and the camera axis (radians).
     pub approach_angle: f32,
+    /// How far the point lies behind the top of the pile, along the camera axis (metres).
+    pub depth_below_top: f32,
 }
 
 impl PixelScore {
@@ -58,18 +63,27 @@ fn grade(x: f64, a: f64, c: f64) -> i8 {
     }
 }
 
+/// The top of the pile for [`score_region`]: the smallest camera-axis coordinate over the pixels of
+/// every region (flat, and large enough for the cup: a stray near reading is neither). `None` when
+/// there is no region.
+pub fn pile_top(cloud: &Cloud, regions: &[Region]) -> Option<f32> {
+    regions.iter().flat_map(|r| r.pixels.iter()).map(|&i| cloud.points[i as usize][2]).reduce(f32::min)
+}
+
 /// The approach angle (radians) of a unit approach vector: its angle to the camera's +z axis.
 #[inline]
 pub fn approach_angle(approach: [f32; 3]) -> f64 {
     (approach[2] as f64).clamp(-1.0, 1.0).acos()
 }
 
-/// Metrics and grade scores of every pixel of `region`.
+/// Metrics and grade scores of every pixel of `region`; `top_z` is the camera-axis coordinate (in the
+/// cloud's frame) of the top of the pile, the nearest flat point of the frame.
 pub fn score_region(
     cloud: &Cloud,
     normals: &[[f32; 3]],
     variance: &[f32],
     region: &Region,
+    top_z: f32,
     params: &SuctionParams,
 ) -> Vec<PixelScore> {
     let (a_ang, c_ang) = (params.approach_angle_a_deg.to_radians(), params.approach_angle_c_deg.to_radians());
@@ -84,15 +98,18 @@ pub fn score_region(
             let dist = (dx * dx + dy * dy + dz * dz).sqrt();
             let var = variance[i] as f64;
             let angle = approach_angle(normals[i]);
+            let below = (p[2] - top_z).max(0.0);
             let score = grade(dist, params.centroid_distance_a, params.centroid_distance_c)
                 + grade(var, params.variance_a, params.variance_c)
-                + grade(angle, a_ang, c_ang);
+                + grade(angle, a_ang, c_ang)
+                + grade(below as f64, params.depth_below_top_a, params.depth_below_top_c);
             PixelScore {
                 index,
                 score,
                 centroid_distance: dist as f32,
                 normal_variance: var as f32,
                 approach_angle: angle as f32,
+                depth_below_top: below,
             }
         })
         .collect()
@@ -108,8 +125,15 @@ mod tests {
         assert_eq!(grade(1.0, 1.0, 2.0), 1);
         assert_eq!(grade(1.5, 1.0, 2.0), 0);
         assert_eq!(grade(2.5, 1.0, 2.0), -1);
-        let a = PixelScore { index: 0, score: 2, centroid_distance: 0.02, normal_variance: 1e-4, approach_angle: 0.1 };
-        let b = PixelScore { index: 1, score: 2, centroid_distance: 0.01, normal_variance: 1e-3, approach_angle: 0.2 };
+        let a = PixelScore {
+            index: 0,
+            score: 2,
+            centroid_distance: 0.02,
+            normal_variance: 1e-4,
+            approach_angle: 0.1,
+            depth_below_top: 0.0,
+        };
+        let b = PixelScore { index: 1, centroid_distance: 0.01, normal_variance: 1e-3, approach_angle: 0.2, ..a };
         let c = PixelScore { index: 2, score: 3, ..b };
         assert_eq!(better(&c, &a, TieBreak::NormalVariance), Ordering::Less, "higher score first");
         assert_eq!(better(&a, &b, TieBreak::CentroidDistance), Ordering::Greater);
