@@ -61,7 +61,6 @@ fn suction_estimator_on_an_isolated_box_is_judged_a_success() {
 }
 
 #[test]
-#[ignore = "known gap: the suction estimator's defaults find no flat region on this box under the default sensor noise"]
 fn suction_estimator_on_an_isolated_box_under_sensor_noise_is_judged_a_success() {
     let m = suction_on_isolated_box(&SensorModel::default());
     assert!(m.per_scene[0].grasps_found > 0, "no grasp found on an isolated box");

@@ -519,3 +519,49 @@ fn the_box_on_top_of_the_pile_ranks_before_an_equal_box_lower_down() {
     assert_eq!(r.instance[pixel_index(&det.grasps[1], 640)], 1);
     assert!(det.grasps[0].score > det.grasps[1].score, "{:?}", det.grasps);
 }
+
+/// Renders `scene` and passes it through the default (structured-light) sensor model: noise growing
+/// with z^2, 1 mm quantisation, dropouts at steep faces and shadows.
+fn run_noisy(scene: &Scene, params: &SuctionParams, seed: u64) -> (Rendering, SuctionDetection) {
+    let k = intrinsics();
+    let camera = Camera::looking_down(k, CAMERA_HEIGHT);
+    let r = render(scene, &camera);
+    let depth = grasptune::sim::SensorModel::default().apply(scene, &camera, &r, seed);
+    let objects = objects_above_floor(&depth);
+    let det = detect(&depth, &k, Some(&objects), params).unwrap();
+    (r, det)
+}
+
+#[test]
+fn a_box_top_seen_through_sensor_noise_still_seals_and_grooves_still_leak() {
+    // End to end through the sensor model: the seal test's allowance for noise (unit-tested in
+    // `interference`) must neither lose a plain box top nor let a cup seal over the grooves.
+    let params = SuctionParams::default();
+    let boxed = Scene::new().with_floor().with_box_on_floor(1, [0.0, 0.0], [0.10, 0.08, 0.05], 0.0);
+    for seed in 0..4 {
+        let (r, det) = run_noisy(&boxed, &params, seed);
+        let g = det.grasps.first().unwrap_or_else(|| panic!("seed {seed}: no grasp on a noisy box top"));
+        assert_eq!(r.instance[pixel_index(g, 640)], 1);
+        assert!((world(g.position)[2] - 0.05).abs() < 0.004, "seed {seed}: {g:?}");
+    }
+    // The grooved plate of the closed-form test, through the same sensor.
+    let block = |sx: f32, sy: f32, sz: f32, x: f32, z0: f32| {
+        (SharedShape::cuboid(sx / 2.0, sy / 2.0, sz / 2.0), Pose::translation(x, 0.0, z0 + sz / 2.0))
+    };
+    let mut plate = Scene::new().with_floor();
+    let (s, p) = block(0.16, 0.08, 0.008, 0.0, 0.0);
+    plate = plate.with(1, s, p);
+    let (s, p) = block(0.08, 0.08, 0.002, 0.04, 0.008);
+    plate = plate.with(1, s, p);
+    for k in 0..10 {
+        let x = -0.08 + 0.0025 + 0.008 * k as f32 + 0.0015;
+        let (s, p) = block(0.005, 0.08, 0.002, x, 0.008);
+        plate = plate.with(1, s, p);
+    }
+    for seed in 0..4 {
+        let (_, det) = run_noisy(&plate, &params, seed);
+        for g in &det.grasps {
+            assert!(world(g.position)[0] > 0.0, "seed {seed}: over the grooves: {g:?}");
+        }
+    }
+}

@@ -4,8 +4,9 @@
 //! the surface). Every measured point `Q` near the pose is expressed as a height `h = (Q - P) . a`
 //! (negative = toward the camera, i.e. above the surface) and a radial distance `rho` from the axis:
 //!
-//! - **seal**: inside the cup's footprint (`rho <= cup_radius`) every point must lie within
-//!   `seal_tolerance` of the cup's plane: above it the point would hold the cup off the surface (or be
+//! - **seal**: inside the cup's footprint (`rho <= cup_radius`) every point (but a small fraction:
+//!   sensor noise) must lie within `seal_tolerance` of the cup's plane, anchored at the footprint's
+//!   mean height: above it the point would hold the cup off the surface (or be
 //!   inside the cup), below it is a groove or an edge through which air leaks;
 //! - **rim support**: the outer part of the footprint (`rho` in `[0.6 r, r]`) must hold a point on the
 //!   plane in each of 8 sectors around the axis, so that a rim over a hole or off an edge is refused
@@ -45,6 +46,8 @@ pub struct Hand {
     pub tool_radius: f64,
     /// Tool body length back from the cup.
     pub tool_length: f64,
+    /// Fraction of the footprint's points that may break a rule (sensor noise).
+    pub outlier_fraction: f64,
 }
 
 impl Hand {
@@ -55,6 +58,7 @@ impl Hand {
             seal_tolerance: params.seal_tolerance,
             tool_radius: params.tool_radius,
             tool_length: params.tool_length,
+            outlier_fraction: params.seal_outlier_fraction,
         }
     }
 }
@@ -63,6 +67,12 @@ impl Hand {
 const RIM_INNER: f64 = 0.6;
 
 /// Checks the pose at working pixel `index` with unit `approach` against the points of `cloud`.
+///
+/// The cup's plane is anchored at the mean height of the points inside the footprint, not at the
+/// pixel's own point: a single noisy reading must not tilt or shift the plane every other point is
+/// measured against. Up to `outlier_fraction` of the footprint's points may break each rule (sensor
+/// noise of a millimetre at 0.8 m puts a few percent of the points of a perfectly flat face beyond a
+/// 1.5 mm tolerance); a real groove, edge or obstacle under a cup covers far more than that.
 pub fn check_pose(cloud: &Cloud, index: usize, approach: [f32; 3], hand: &Hand) -> Result<(), Interference> {
     let p = cloud.points[index];
     let (px, py, pz) = (p[0] as f64, p[1] as f64, p[2] as f64);
@@ -70,65 +80,91 @@ pub fn check_pose(cloud: &Cloud, index: usize, approach: [f32; 3], hand: &Hand) 
     let r = hand.cup_radius;
     let t = hand.seal_tolerance;
     let reach = r.max(hand.tool_radius);
-    let (r2, tool2) = (r * r, hand.tool_radius * hand.tool_radius);
+    let (r2, reach2) = (r * r, reach * reach);
     let rim2 = (RIM_INNER * r).powi(2);
     // In-plane basis for the rim sectors.
     let helper = if a[0].abs() < 0.9 { [1.0, 0.0, 0.0] } else { [0.0, 1.0, 0.0] };
     let e1 = normalize(cross(a, helper));
     let e2 = cross(a, e1);
+    // Height along the approach (negative = toward the camera) and squared distance from the axis.
+    let offset = |q: &[f32; 3]| {
+        let d = [q[0] as f64 - px, q[1] as f64 - py, q[2] as f64 - pz];
+        let h = d[0] * a[0] + d[1] * a[1] + d[2] * a[2];
+        (d, h, d[0] * d[0] + d[1] * d[1] + d[2] * d[2] - h * h)
+    };
 
-    // Pass 1, over the cup's small box only (where most poses fail, near edges): seal and rim.
-    let mut sectors = 0u8;
-    let (i0, j0, i1, j1) = footprint_box(cloud, index, a, r, 0.0);
-    for j in j0..j1 {
-        let row = &cloud.points[j * cloud.width..(j + 1) * cloud.width];
-        for q in &row[i0..i1] {
-            if q[0].is_nan() {
-                continue;
-            }
-            let d = [q[0] as f64 - px, q[1] as f64 - py, q[2] as f64 - pz];
-            let h = d[0] * a[0] + d[1] * a[1] + d[2] * a[2];
-            let rho2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2] - h * h;
-            if rho2 <= r2 {
-                if h < -t {
-                    return Err(Interference::SticksUp);
-                }
-                if h > t {
-                    return Err(Interference::Leak);
-                }
-                if rho2 >= rim2 {
-                    let x = d[0] * e1[0] + d[1] * e1[1] + d[2] * e1[2];
-                    let y = d[0] * e2[0] + d[1] * e2[1] + d[2] * e2[2];
-                    sectors |= 1 << octant(x, y);
-                }
-            }
+    // Pass 1, over the cup's small box only (where most poses fail, near edges): the plane's anchor,
+    // then the seal and the rim against it.
+    let cup_box = footprint_box(cloud, index, a, r, 0.0);
+    let cup_points = || {
+        let (i0, j0, i1, j1) = cup_box;
+        (j0..j1).flat_map(move |j| cloud.points[j * cloud.width + i0..j * cloud.width + i1].iter())
+    };
+    let (mut inside, mut sum_h) = (0usize, 0.0);
+    for q in cup_points().filter(|q| !q[0].is_nan()) {
+        let (_, h, rho2) = offset(q);
+        if rho2 <= r2 {
+            inside += 1;
+            sum_h += h;
         }
+    }
+    if inside == 0 {
+        return Err(Interference::NoRimSupport);
+    }
+    let h0 = sum_h / inside as f64;
+    let allowed = (hand.outlier_fraction * inside as f64).floor() as usize;
+    let (mut up, mut down, mut sectors) = (0usize, 0usize, 0u8);
+    for q in cup_points().filter(|q| !q[0].is_nan()) {
+        let (d, h, rho2) = offset(q);
+        if rho2 > r2 {
+            continue;
+        }
+        let h = h - h0;
+        if h < -t {
+            up += 1;
+        } else if h > t {
+            down += 1;
+        } else if rho2 >= rim2 {
+            let x = d[0] * e1[0] + d[1] * e1[1] + d[2] * e1[2];
+            let y = d[0] * e2[0] + d[1] * e2[1] + d[2] * e2[2];
+            sectors |= 1 << octant(x, y);
+        }
+    }
+    if up > allowed {
+        return Err(Interference::SticksUp);
+    }
+    if down > allowed {
+        return Err(Interference::Leak);
     }
     if sectors != 0xFF {
         return Err(Interference::NoRimSupport);
     }
     // Pass 2, over the projection of the whole cylinder: nothing above the cup's plane inside the cup
-    // or the tool body, up to the tool's length.
+    // or the tool body, up to the tool's length (the same allowance for noise as the seal).
     let (i0, j0, i1, j1) = footprint_box(cloud, index, a, reach, hand.tool_length);
+    let (mut in_cup, mut in_tool) = (0usize, 0usize);
     for j in j0..j1 {
-        let row = &cloud.points[j * cloud.width..(j + 1) * cloud.width];
-        for q in &row[i0..i1] {
+        for q in &cloud.points[j * cloud.width + i0..j * cloud.width + i1] {
             if q[0].is_nan() {
                 continue;
             }
-            let d = [q[0] as f64 - px, q[1] as f64 - py, q[2] as f64 - pz];
-            let h = d[0] * a[0] + d[1] * a[1] + d[2] * a[2];
-            if h >= -t || h < -hand.tool_length {
+            let (_, h, rho2) = offset(q);
+            let h = h - h0;
+            if h >= -t || h < -hand.tool_length || rho2 > reach2 {
                 continue;
             }
-            let rho2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2] - h * h;
             if rho2 <= r2 {
-                return Err(Interference::SticksUp);
-            }
-            if rho2 <= tool2 {
-                return Err(Interference::ToolCollision);
+                in_cup += 1;
+            } else if rho2 <= hand.tool_radius * hand.tool_radius {
+                in_tool += 1;
             }
         }
+    }
+    if in_cup > allowed {
+        return Err(Interference::SticksUp);
+    }
+    if in_cup + in_tool > allowed {
+        return Err(Interference::ToolCollision);
     }
     Ok(())
 }
@@ -230,6 +266,58 @@ fn normalize(v: [f64; 3]) -> [f64; 3] {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::depth::{DepthMap, Intrinsics};
+    use rand::SeedableRng;
+    use rand_distr::{Distribution, Normal};
+
+    /// A 160 x 160 view (f = 570 px, 0.8 m: 1.4 mm pixels) of a plane facing the camera, with
+    /// Gaussian noise of `sigma` and 1 mm quantisation as a structured-light sensor gives, and a groove
+    /// `groove_depth` deep and 3 mm wide along v through the middle when non-zero.
+    fn noisy_plane(sigma: f64, groove_depth: f32, seed: u64) -> Cloud {
+        let k = Intrinsics::new(160, 160, 570.0, 570.0, 79.5, 79.5).unwrap();
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+        let noise = Normal::new(0.0, sigma).unwrap();
+        let data = (0..160 * 160)
+            .map(|i| {
+                let x = ((i % 160) as f64 - 79.5) * 0.8 / 570.0;
+                let groove = if x.abs() < 0.0015 { groove_depth } else { 0.0 };
+                let z = 0.8 + groove as f64 + noise.sample(&mut rng);
+                ((z * 1000.0).round() / 1000.0) as f32
+            })
+            .collect();
+        let depth = DepthMap::new(160, 160, data).unwrap();
+        Cloud::from_crop(&depth, &k, None, (0, 0, 160, 160), 1)
+    }
+
+    fn hand(outlier_fraction: f64) -> Hand {
+        Hand { cup_radius: 0.010, seal_tolerance: 0.0015, tool_radius: 0.015, tool_length: 0.10, outlier_fraction }
+    }
+
+    /// Fraction of the poses at the cloud's central pixels (approach along the camera axis) that pass.
+    fn pass_rate(cloud: &Cloud, hand: &Hand, columns: std::ops::Range<usize>) -> f64 {
+        let poses: Vec<usize> = (60..100).flat_map(|j| columns.clone().map(move |i| j * 160 + i)).collect();
+        let free = poses.iter().filter(|&&i| check_pose(cloud, i, [0.0, 0.0, 1.0], hand).is_ok()).count();
+        free as f64 / poses.len() as f64
+    }
+
+    #[test]
+    fn a_noisy_flat_face_seals_and_a_groove_under_the_cup_leaks() {
+        // 0.64 mm noise: what the default sensor model gives at 0.8 m (1 mm at 1 m, growing with z^2).
+        let flat = noisy_plane(0.00064, 0.0, 1);
+        let rate = pass_rate(&flat, &hand(0.08), 70..90);
+        assert!(rate > 0.95, "flat face passes only {rate}");
+        // Every rule applied to every point: noise alone refuses most poses.
+        let strict = pass_rate(&flat, &hand(0.0), 70..90);
+        assert!(strict < 0.5, "no allowance: {strict}");
+        // A 2 mm deep groove through the middle of every footprint: always a leak.
+        let grooved = noisy_plane(0.00064, 0.002, 1);
+        for i in 75..85 {
+            assert_eq!(check_pose(&grooved, 80 * 160 + i, [0.0, 0.0, 1.0], &hand(0.08)), Err(Interference::Leak));
+        }
+        // Noise-free, the strict rule and the allowance agree.
+        let clean = noisy_plane(1e-9, 0.0, 1);
+        assert_eq!(pass_rate(&clean, &hand(0.0), 70..90), 1.0);
+    }
 
     #[test]
     fn octants_cover_the_circle_in_order() {

@@ -72,6 +72,10 @@ pub struct SuctionParams {
     /// How far (m) a measured point inside the cup's footprint may lie off the cup's plane (above it:
     /// would lift the cup; below it: a groove that leaks). Default 0.0015.
     pub seal_tolerance: f64,
+    /// Fraction of the points under the cup (or in the tool body) that may break the seal or
+    /// collision rules: what sensor noise puts beyond `seal_tolerance` on a truly flat face. A groove
+    /// 3 mm wide under a 20 mm cup is about a fifth of the footprint. Default 0.08; 0 = every point.
+    pub seal_outlier_fraction: f64,
     /// Radius of the tool body behind the cup (m), a cylinder along the approach. Default 0.015.
     pub tool_radius: f64,
     /// Length of that cylinder from the cup back toward the camera (m). Default 0.10.
@@ -113,6 +117,7 @@ impl Default for SuctionParams {
             erosion_depth: 0.006,
             cup_radius: 0.010,
             seal_tolerance: 0.0015,
+            seal_outlier_fraction: 0.08,
             tool_radius: 0.015,
             tool_length: 0.10,
             centroid_distance_a: 0.010,
@@ -132,13 +137,14 @@ impl Default for SuctionParams {
 
 /// The searchable parameters. The A and C ranges of each metric do not overlap, so that every sample
 /// of the space is valid.
-const SPACE: [ParamSpec; 16] = [
+const SPACE: [ParamSpec; 17] = [
     ParamSpec::float("working_resolution", 0.001, 0.004, "m", "side of a working pixel"),
     ParamSpec::float("normal_window", 0.004, 0.03, "m", "plane-fit window side"),
     ParamSpec::float("variance_window", 0.004, 0.03, "m", "normal-variance window side"),
     ParamSpec::log_float("variance_threshold", 2e-4, 0.05, "", "flat when normal variance is below"),
     ParamSpec::float("erosion_depth", 0.001, 0.03, "m", "watershed core distance"),
     ParamSpec::float("seal_tolerance", 0.0005, 0.005, "m", "cup footprint deviation allowed"),
+    ParamSpec::float("seal_outlier_fraction", 0.0, 0.2, "", "fraction of footprint points that may deviate"),
     ParamSpec::float("centroid_distance_a", 0.002, 0.02, "m", "grade A distance to centroid"),
     ParamSpec::float("centroid_distance_c", 0.02, 0.08, "m", "grade C distance to centroid"),
     ParamSpec::log_float("variance_a", 1e-5, 1e-3, "", "grade A normal variance"),
@@ -185,6 +191,7 @@ float_fields!(
     erosion_depth,
     cup_radius,
     seal_tolerance,
+    seal_outlier_fraction,
     tool_radius,
     tool_length,
     centroid_distance_a,
@@ -250,7 +257,7 @@ impl Tunable for SuctionParams {
 
     fn validate(&self) -> Result<()> {
         let t = Self::TABLE;
-        let ranges: [(&str, f64, f64, f64); 18] = [
+        let ranges: [(&str, f64, f64, f64); 19] = [
             ("working_resolution", self.working_resolution, 0.0, 0.02),
             ("normal_window", self.normal_window, 1e-4, 0.2),
             ("variance_window", self.variance_window, 1e-4, 0.2),
@@ -258,6 +265,7 @@ impl Tunable for SuctionParams {
             ("erosion_depth", self.erosion_depth, 0.0, 0.2),
             ("cup_radius", self.cup_radius, 1e-3, 0.2),
             ("seal_tolerance", self.seal_tolerance, 1e-5, 0.05),
+            ("seal_outlier_fraction", self.seal_outlier_fraction, 0.0, 0.5),
             ("tool_radius", self.tool_radius, 0.0, 0.3),
             ("tool_length", self.tool_length, 0.0, 1.0),
             ("centroid_distance_a", self.centroid_distance_a, 0.0, 1.0),
