@@ -426,3 +426,28 @@ fn suction_labels_good_bad_and_unknown() {
     assert_eq!(judge_suction_labels(&at(2.0), &labels, w, h).unwrap(), None);
     assert_eq!(reason(judge_suction_labels(&at(9.0), &labels, w, h).unwrap().unwrap()), Some(FailureReason::Missed));
 }
+
+#[test]
+fn suction_lifts_an_object_under_a_light_neighbour_but_not_under_a_heavy_one() {
+    // A 100 x 40 x 30 mm, 100 g bar with a 40 mm cube resting on its right end; the cup on its free
+    // left end. A 50 g cube slides off or comes along (0.5 N against 18.8 N of seal force); a 2 kg
+    // one holds the bar down.
+    let cam = camera();
+    let pile = |cube_mass: f32| {
+        let s = Scene::new().with_floor().with_box_on_floor(1, [0.0, 0.0], [0.1, 0.04, 0.03], 0.0).with(
+            2,
+            SharedShape::cuboid(0.02, 0.02, 0.02),
+            Pose::translation(0.03, 0.0, 0.05),
+        );
+        with_props(with_props(s, 1, ObjectKind::SoapBottle, 0.1, 0.5), 2, ObjectKind::SoapBottle, cube_mass, 0.5)
+    };
+    let cup = suction(&cam, [-0.03, 0.0, 0.03], DOWN);
+    let p = JudgeParams::default();
+    assert_eq!(judge_suction(&cup, &pile(0.05), &cam, &p), Verdict::success(1));
+    let v = judge_suction(&cup, &pile(2.0), &cam, &p);
+    assert_eq!(reason(v), Some(FailureReason::Pinned));
+    assert_eq!(v.object, Some(1));
+    // The fingers of a two-finger hand are stopped by the light cube all the same (issue: "not pinned").
+    let grasp = two_finger(&cam, [-0.03, 0.0, 0.015], Y, 0.06);
+    assert_eq!(reason(judge_two_finger(&grasp, &pile(0.05), &cam, &p)), Some(FailureReason::Pinned));
+}

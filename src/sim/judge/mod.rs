@@ -6,8 +6,9 @@
 //!   is not pinned, and friction holds the object's weight and its gravity torque about the grip axis.
 //! - [`judge_suction`]: the tool reaches the surface without collision, the approach is within a
 //!   limit of the true normal, the cup's rim lies on one object and in one plane within the seal
-//!   tolerance (SuctionNet's seal score), the object is not pinned, and the seal holds the weight and
-//!   the gravity torque about the contact (SuctionNet's wrench score).
+//!   tolerance (SuctionNet's seal score), what rests on the object is light enough to lift with it,
+//!   and the seal holds the weight and the gravity torque about the contact (SuctionNet's wrench
+//!   score).
 //! - [`labels`]: the weaker checks possible on real frames that have only instance masks or suction
 //!   labels.
 //!
@@ -78,7 +79,8 @@ pub struct JudgeParams {
     /// Position tolerance of the robot (m): the fingers stop this short of the planned depth, and
     /// touching within it is not a collision.
     pub position_tolerance: f64,
-    /// Whether an object with another resting on it counts as a failure ([`FailureReason::Pinned`]).
+    /// Whether an object with another resting on it counts as a failure ([`FailureReason::Pinned`];
+    /// for suction only when the seal cannot lift both).
     pub check_pinned: bool,
     /// A neighbour touching the target counts as resting on it when the contact normal is within this
     /// angle of vertical (deg).
@@ -196,10 +198,17 @@ const UP: Vector = Vector::Z;
 /// contact normal within `pinned_normal_deg` of vertical, on its upper side), or lies in the way of
 /// lifting it straight up by `lift_height`. Neighbours touching it from the side do not pin it.
 pub(crate) fn is_pinned(q: &SceneQuery, index: usize, p: &JudgeParams) -> bool {
+    !pinning_bodies(q, index, p, true).is_empty()
+}
+
+/// The bodies that pin the object at body `index` (see [`is_pinned`]), as indices into the scene;
+/// with `first_only` the search stops at the first one.
+pub(crate) fn pinning_bodies(q: &SceneQuery, index: usize, p: &JudgeParams, first_only: bool) -> Vec<usize> {
     let target = q.body(index);
     let touch = (p.position_tolerance as f32).max(1e-4) * 2.0;
     let cos_limit = (p.pinned_normal_deg as f32).to_radians().cos();
     let mut side_neighbours = Vec::new();
+    let mut pinning = Vec::new();
     for (j, other) in q.scene.bodies.iter().enumerate() {
         if j == index || other.id == ENVIRONMENT || other.id == target.id {
             continue;
@@ -208,9 +217,13 @@ pub(crate) fn is_pinned(q: &SceneQuery, index: usize, p: &JudgeParams) -> bool {
             Ok(Some(c)) => {
                 // normal1 points from the target toward the neighbour (world frame).
                 if c.normal1.dot(UP) >= cos_limit {
-                    return true;
+                    pinning.push(j);
+                    if first_only {
+                        return pinning;
+                    }
+                } else {
+                    side_neighbours.push(j);
                 }
-                side_neighbours.push(j);
             }
             Ok(None) => {}
             // Pairs parry cannot put in contact are left to the lift test below.
@@ -218,12 +231,17 @@ pub(crate) fn is_pinned(q: &SceneQuery, index: usize, p: &JudgeParams) -> bool {
         }
     }
     if p.lift_height <= 0.0 {
-        return false;
+        return pinning;
     }
     // A neighbour that does not touch the target but overhangs it blocks the lift.
     let lift = p.lift_height as f32;
-    q.cast_shape(target.shape.as_ref(), &target.pose, UP, lift, |j| {
-        j == index || q.body(j).id == ENVIRONMENT || q.body(j).id == target.id || side_neighbours.contains(&j)
-    })
-    .is_some()
+    let blocker = q.cast_shape(target.shape.as_ref(), &target.pose, UP, lift, |j| {
+        j == index
+            || q.body(j).id == ENVIRONMENT
+            || q.body(j).id == target.id
+            || side_neighbours.contains(&j)
+            || pinning.contains(&j)
+    });
+    pinning.extend(blocker.map(|h| h.index));
+    pinning
 }

@@ -28,7 +28,8 @@ pub enum FailureReason {
     /// The contact normals lie outside the friction cone of the closing line, or the grip force
     /// cannot carry the weight: the object slides out.
     Slip,
-    /// Another object rests on (or blocks the lift of) the target.
+    /// Another object rests on (or blocks the lift of) the target. Two-finger: any such object;
+    /// suction: when the seal cannot lift their weight together with the target's.
     Pinned,
     /// The gravity torque about the grip axis exceeds what friction at the contacts holds: the object
     /// swings out of the fingers (the paper's banana gripped at an end).

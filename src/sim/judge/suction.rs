@@ -14,7 +14,11 @@
 //! 5. `Leak`: the projected rim must lie in one plane within the seal tolerance (least-squares plane
 //!    of the rim heights along `a`; a groove or ridge under the rim breaks the seal, like
 //!    SuctionNet's seal score; a uniform tilt does not, that is step 3's business).
-//! 6. `Pinned`: another object rests on the contacted one or blocks its lift.
+//! 6. `Pinned`: the objects resting on the contacted one (or blocking its lift) are held down with it:
+//!    the seal cannot lift their weight together with the object's, `sf * (m + sum m_i) g > F`
+//!    (with seal force `F` as in step 7). Unlike fingers, which must close around the object and
+//!    are stopped by a neighbour lying across it, a cup lifts a 5 g ribbon with another lying on its
+//!    end: the one on top slides off or comes along. With `check_pinned` off, never.
 //! 7. `Drops`: with seal force `F = vacuum * pi r^2` and moment capacity `F r / 2`, the weight and the
 //!    gravity torque about the contact must satisfy `sf * (m g / F + tau / (F r / 2)) <= 1` (like
 //!    SuctionNet's wrench score).
@@ -26,7 +30,7 @@ use parry3d::math::{Pose, Rotation, Vector};
 use parry3d::shape::Cylinder;
 
 use super::query::{mass_and_com, orthonormal_basis, SceneQuery};
-use super::{is_pinned, FailureReason, JudgeParams, Verdict};
+use super::{pinning_bodies, FailureReason, JudgeParams, Verdict};
 use crate::grasp::SuctionGrasp;
 use crate::sim::scene::{Camera, Scene, ENVIRONMENT};
 
@@ -91,16 +95,22 @@ pub fn judge_suction(g: &SuctionGrasp, scene: &Scene, camera: &Camera, p: &Judge
         return Verdict::failure(FailureReason::Leak, object);
     }
 
-    // 6. Pinned under a neighbour.
-    if p.check_pinned && is_pinned(&q, hit.index, p) {
-        return Verdict::failure(FailureReason::Pinned, object);
-    }
-
-    // 7. The seal against weight and gravity torque about the contact.
+    // 6. Held down by what rests on it.
     let body = q.body(hit.index);
     let (mass, com) = mass_and_com(body, p.default_density as f32);
     let weight = mass * p.gravity as f32;
     let force = p.vacuum_pressure as f32 * std::f32::consts::PI * r * r;
+    if p.check_pinned {
+        let resting: f32 = pinning_bodies(&q, hit.index, p, false)
+            .into_iter()
+            .map(|j| mass_and_com(q.body(j), p.default_density as f32).0 * p.gravity as f32)
+            .sum();
+        if resting > 0.0 && p.safety_factor as f32 * (weight + resting) > force {
+            return Verdict::failure(FailureReason::Pinned, object);
+        }
+    }
+
+    // 7. The seal against weight and gravity torque about the contact.
     let torque = (com - contact).cross(Vector::new(0.0, 0.0, -weight)).length();
     let load = p.safety_factor as f32 * (weight / force + torque / (force * r / 2.0));
     if load > 1.0 {
