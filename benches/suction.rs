@@ -52,6 +52,19 @@ fn frame(width: usize, height: usize, focal: f64) -> Frame {
     Frame { depth: r.depth, intrinsics: k, objects }
 }
 
+/// Median wall time of each stage over a few runs: where the time goes, next to criterion's totals.
+fn print_stage_medians(f: &Frame, params: &SuctionParams) {
+    let runs: Vec<_> =
+        (0..31).map(|_| detect(&f.depth, &f.intrinsics, Some(&f.objects), params).unwrap().timings).collect();
+    let mut line = String::from("  stage medians (ms):");
+    for k in 0..runs[0].named().len() {
+        let mut t: Vec<f64> = runs.iter().map(|r| r.named()[k].1.as_secs_f64() * 1e3).collect();
+        t.sort_by(f64::total_cmp);
+        line += &format!(" {} {:.2}", runs[0].named()[k].0, t[t.len() / 2]);
+    }
+    eprintln!("{line}");
+}
+
 fn bench_suction(c: &mut Criterion) {
     let frames = [("640x480", frame(640, 480, 600.0)), ("1280x1024", frame(1280, 1024, 1200.0))];
     let mut group = c.benchmark_group("suction_detect");
@@ -67,6 +80,10 @@ fn bench_suction(c: &mut Criterion) {
             det.working.height,
             det.working.scale
         );
+        if let Some(g) = det.grasps.first() {
+            eprintln!("  top grasp: u {:.1} v {:.1} score {} region {}", g.u, g.v, g.score, g.region);
+        }
+        print_stage_medians(f, &params);
         group.bench_function(BenchmarkId::new("default", name), |b| {
             b.iter(|| detect(black_box(&f.depth), &f.intrinsics, Some(&f.objects), &params).unwrap())
         });

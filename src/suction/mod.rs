@@ -27,6 +27,8 @@ pub mod segment;
 pub mod watershed;
 pub mod working;
 
+use std::time::{Duration, Instant};
+
 use rayon::prelude::*;
 
 use crate::depth::{DepthMap, Intrinsics, Mask};
@@ -62,6 +64,42 @@ pub struct SuctionDetection {
     pub region_count: usize,
     /// Debug: poses refused by the interference check over all regions.
     pub refused_poses: usize,
+    /// Debug: wall time of each stage of this call.
+    pub timings: StageTimings,
+}
+
+/// Wall time of each stage of one [`detect`] call, for profiling (a few clock reads per call).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct StageTimings {
+    /// Validation, output allocation, object bounding box, median depth (input resolution).
+    pub setup: Duration,
+    /// Block averaging of the crop into the working cloud.
+    pub cloud: Duration,
+    /// Plane-fit normals.
+    pub normals: Duration,
+    /// Normal variance and the flat mask.
+    pub flatness: Duration,
+    /// Watershed split and region gathering.
+    pub segment: Duration,
+    /// Grade scores and the interference walk of every region.
+    pub walk: Duration,
+    /// Ranking and the input-resolution region labels.
+    pub output: Duration,
+}
+
+impl StageTimings {
+    /// The stages in pipeline order, with their names.
+    pub fn named(&self) -> [(&'static str, Duration); 7] {
+        [
+            ("setup", self.setup),
+            ("cloud", self.cloud),
+            ("normals", self.normals),
+            ("flatness", self.flatness),
+            ("segment", self.segment),
+            ("walk", self.walk),
+            ("output", self.output),
+        ]
+    }
 }
 
 /// The working image's placement: working pixel (i, j) averages the input pixels
@@ -92,6 +130,7 @@ impl SuctionDetection {
             variance: Vec::new(),
             region_count: 0,
             refused_poses: 0,
+            timings: StageTimings::default(),
         }
     }
 }
@@ -109,6 +148,13 @@ pub fn detect(
     objects: Option<&Mask>,
     params: &SuctionParams,
 ) -> Result<SuctionDetection> {
+    let mut clock = Instant::now();
+    let mut lap = move || {
+        let now = Instant::now();
+        let d = now - clock;
+        clock = now;
+        d
+    };
     params.validate()?;
     intrinsics.validate()?;
     let (w, h) = (depth.width(), depth.height());
@@ -126,18 +172,23 @@ pub fn detect(
         + params.tool_length * params.max_approach_angle_deg.to_radians().sin();
     let margin = intrinsics.metres_to_pixels(margin_m, z_ref).ceil() as usize;
     let crop = working::grow(bbox, margin, w, h);
+    out.timings.setup = lap();
     let cloud = Cloud::from_crop(depth, intrinsics, objects, crop, scale);
     let focal = cloud.focal();
+    out.timings.cloud = lap();
 
     let normals = normals::estimate(&cloud, Window::Metric { side: params.normal_window, focal });
+    out.timings.normals = lap();
     let variance = flatness::normal_variance(&cloud, &normals, Window::Metric { side: params.variance_window, focal });
     let flat = flatness::flat_mask(&cloud, &variance, params.variance_threshold);
+    out.timings.flatness = lap();
 
     let erosion = params.erosion_depth;
     let (mut labels, count) =
         watershed::split(&flat, cloud.width, cloud.height, |i, d_px| d_px * cloud.depth[i] as f64 / focal > erosion);
     let min_area = std::f64::consts::PI * params.cup_radius * params.cup_radius;
     let regions = segment::regions(&cloud, &normals, &mut labels, count, min_area);
+    out.timings.segment = lap();
 
     let hand = Hand::of(params);
     let max_angle = params.max_approach_angle_deg.to_radians();
@@ -157,6 +208,7 @@ pub fn detect(
             (walk.refused, walk.found.map(|p| rank::candidate(region, p)))
         })
         .collect();
+    out.timings.walk = lap();
     out.refused_poses = walks.iter().map(|w| w.0).sum();
     let candidates: Vec<rank::Candidate> = walks.into_iter().filter_map(|w| w.1).collect();
     out.grasps = rank::rank(&cloud, &normals, candidates, params.tie_break);
@@ -166,6 +218,7 @@ pub fn detect(
         WorkingFrame { scale: cloud.scale, u0: cloud.u0, v0: cloud.v0, width: cloud.width, height: cloud.height };
     out.flat = flat;
     out.variance = variance;
+    out.timings.output = lap();
     Ok(out)
 }
 
