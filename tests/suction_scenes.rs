@@ -378,6 +378,66 @@ proptest! {
         let fast = watershed::priority_flood(&mask, &level, markers.clone(), w, h);
         prop_assert_eq!(fast, brute_force_flood(&mask, &level, &markers, w, h));
     }
+
+    #[test]
+    fn normals_and_variance_in_a_rect_equal_the_whole_cloud_ones(
+        (w, h, data) in depth_strategy(),
+        rect in (0usize..18, 0usize..18, 0usize..18, 0usize..18),
+        sides in (0.02f64..0.2, 0.02f64..0.2),
+    ) {
+        let cloud = test_cloud(w, h, data);
+        let (a, b, c, d) = rect;
+        let rect = ((a % w).min(c % w), (b % h).min(d % h), (a % w).max(c % w) + 1, (b % h).max(d % h) + 1);
+        // Metric windows: the half-size varies with each pixel's depth (about 1 to 4 pixels here).
+        let normal_window = Window::Metric { side: sides.0, focal: 40.0 };
+        let variance_window = Window::Metric { side: sides.1, focal: 40.0 };
+        let whole_normals = normals::estimate(&cloud, normal_window);
+        let whole_variance = flatness::normal_variance(&cloud, &whole_normals, variance_window);
+        // As detect calls them: normals over the rect plus the variance windows' reach.
+        let reach = grasptune::suction::working::grow(rect, variance_window.max_half(&cloud, rect), w, h);
+        let part_normals = normals::estimate_in(&cloud, normal_window, reach);
+        let part_variance = flatness::normal_variance_in(&cloud, &part_normals, variance_window, rect);
+        let inside = |(i0, j0, i1, j1): (usize, usize, usize, usize), u: usize, v: usize| (i0..i1).contains(&u) && (j0..j1).contains(&v);
+        for v in 0..h {
+            for u in 0..w {
+                let i = v * w + u;
+                let (p, q) = (part_normals[i], whole_normals[i]);
+                if inside(reach, u, v) {
+                    prop_assert_eq!(p[0].is_nan(), q[0].is_nan(), "normal at ({}, {})", u, v);
+                    for k in 0..3 {
+                        prop_assert!(p[k].is_nan() || (p[k] - q[k]).abs() < 1e-5, "({u},{v}): {p:?} vs {q:?}");
+                    }
+                } else {
+                    prop_assert!(p[0].is_nan(), "no normal outside the rect's reach at ({}, {})", u, v);
+                }
+                let (p, q) = (part_variance[i], whole_variance[i]);
+                if inside(rect, u, v) {
+                    prop_assert_eq!(p.is_nan(), q.is_nan(), "variance at ({}, {})", u, v);
+                    prop_assert!(p.is_nan() || (p - q).abs() < 1e-5, "({u},{v}): {p} vs {q}");
+                } else {
+                    prop_assert!(p.is_nan(), "no variance outside the rect at ({}, {})", u, v);
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn split_within_a_rect_equals_split_of_the_whole_image(
+        w in 1usize..24, h in 1usize..24,
+        rect in (0usize..24, 0usize..24, 0usize..24, 0usize..24),
+        bits in proptest::collection::vec(proptest::bool::weighted(0.85), 576),
+        core in 0.5f64..4.0,
+    ) {
+        let (a, b, c, d) = rect;
+        let rect = ((a % w).min(c % w), (b % h).min(d % h), (a % w).max(c % w) + 1, (b % h).max(d % h) + 1);
+        let mask: Vec<bool> = (0..w * h)
+            .map(|i| bits[i] && (rect.0..rect.2).contains(&(i % w)) && (rect.1..rect.3).contains(&(i / w)))
+            .collect();
+        // A core test that depends on the pixel, as detect's does through the depth.
+        let is_core = |i: usize, d: f64| d > core + (i % 3) as f64 * 0.5;
+        let whole = watershed::split(&mask, w, h, is_core);
+        prop_assert_eq!(watershed::split_within(&mask, w, h, rect, is_core), whole);
+    }
 }
 
 /// The flood order of the watershed module docs, by exhaustive search: repeatedly process the reached,

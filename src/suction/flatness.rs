@@ -10,24 +10,37 @@ use rayon::prelude::*;
 
 use super::integral::Integral;
 use super::normals::{min_valid, Window};
-use super::working::Cloud;
+use super::working::{self, Cloud, Rect};
 
 /// Normal variance per pixel of `cloud` (`NaN` where undefined); the window is sized at each pixel's
 /// depth.
 pub fn normal_variance(cloud: &Cloud, normals: &[[f32; 3]], window: Window) -> Vec<f32> {
+    normal_variance_in(cloud, normals, window, (0, 0, cloud.width, cloud.height))
+}
+
+/// [`normal_variance`] for the pixels of `rect` only (working-image coordinates; `NaN` elsewhere): the
+/// same values there, provided `normals` are given over `rect` grown by the windows' reach
+/// ([`Window::max_half`]).
+pub fn normal_variance_in(cloud: &Cloud, normals: &[[f32; 3]], window: Window, rect: Rect) -> Vec<f32> {
     let (w, h) = (cloud.width, cloud.height);
-    let sums = Integral::<4>::build(w, h, |i| {
-        let n = normals[i];
+    let mut out = vec![f32::NAN; w * h];
+    let (i0, j0, i1, j1) = rect;
+    if i0 >= i1 || j0 >= j1 {
+        return out;
+    }
+    let (t0, s0, t1, s1) = working::grow(rect, window.max_half(cloud, rect), w, h);
+    let sums = Integral::<4>::build(t1 - t0, s1 - s0, |u, v| {
+        let n = normals[(s0 + v) * w + t0 + u];
         (!n[0].is_nan()).then(|| [1.0, n[0] as f64, n[1] as f64, n[2] as f64])
     });
-    let mut out = vec![f32::NAN; w * h];
-    out.par_chunks_mut(w).enumerate().for_each(|(v, row)| {
-        for (u, var) in row.iter_mut().enumerate() {
+    out[j0 * w..j1 * w].par_chunks_mut(w).enumerate().for_each(|(dj, row)| {
+        let v = j0 + dj;
+        for (u, var) in row.iter_mut().enumerate().take(i1).skip(i0) {
             let i = v * w + u;
             if normals[i][0].is_nan() {
                 continue;
             }
-            let (s, pixels) = sums.window(u, v, window.half_at(cloud.depth[i]));
+            let (s, pixels) = sums.window(u - t0, v - s0, window.half_at(cloud.depth[i]));
             if s[0] < min_valid(pixels) {
                 continue;
             }

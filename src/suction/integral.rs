@@ -23,9 +23,9 @@ pub struct Integral<const N: usize> {
 const BLOCK_ROWS: usize = 32;
 
 impl<const N: usize> Integral<N> {
-    /// Builds the table of `value(index)` for every pixel `index = v * width + u`; `None` adds nothing
-    /// (how holes are excluded from every sum).
-    pub fn build(width: usize, height: usize, value: impl Fn(usize) -> Option<[f64; N]> + Sync) -> Self {
+    /// Builds the table of `value(u, v)` for every pixel (column u, row v); `None` adds nothing (how
+    /// holes are excluded from every sum).
+    pub fn build(width: usize, height: usize, value: impl Fn(usize, usize) -> Option<[f64; N]> + Sync) -> Self {
         let stride = width + 1;
         let mut table = vec![[0.0; N]; stride * (height + 1)];
         // Blocks of rows 1..=height, each summed as if it were alone.
@@ -37,7 +37,7 @@ impl<const N: usize> Integral<N> {
                 let this = &mut this[..stride];
                 let mut run = [0.0; N];
                 for u in 0..width {
-                    if let Some(x) = value(v * width + u) {
+                    if let Some(x) = value(u, v) {
                         for c in 0..N {
                             run[c] += x[c];
                         }
@@ -123,7 +123,7 @@ mod tests {
     fn rectangle_sums_match_direct_sums_across_block_boundaries() {
         let (w, h) = (7, 100); // several row blocks
         let value = |i: usize| if i % 5 == 0 { None } else { Some([1.0, i as f64]) };
-        let t = Integral::<2>::build(w, h, value);
+        let t = Integral::<2>::build(w, h, |u, v| value(v * w + u));
         for &(u0, v0, u1, v1) in &[(0, 0, 7, 100), (2, 30, 5, 34), (1, 63, 6, 97), (3, 3, 3, 9)] {
             let mut direct = [0.0; 2];
             for v in v0..v1 {

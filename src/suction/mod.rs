@@ -58,7 +58,8 @@ pub struct SuctionDetection {
     pub working: WorkingFrame,
     /// Debug: flat mask of the working image (row-major `working.width x working.height`).
     pub flat: Vec<bool>,
-    /// Debug: normal variance of the working image (`NaN` = undefined).
+    /// Debug: normal variance of the working image (`NaN` = undefined, and outside the bounding box of
+    /// the object pixels, where it is not needed).
     pub variance: Vec<f32>,
     /// Debug: number of regions after the watershed and the cup-area test (some may have no grasp).
     pub region_count: usize,
@@ -177,15 +178,23 @@ pub fn detect(
     let focal = cloud.focal();
     out.timings.cloud = lap();
 
-    let normals = normals::estimate(&cloud, Window::Metric { side: params.normal_window, focal });
+    // Flat pixels, regions and grasps are object pixels: the per-pixel stages run on the objects'
+    // box plus their windows, not on the margin kept around it for the tool's interference.
+    let objects_rect = working::object_rect(&cloud).unwrap_or((0, 0, 0, 0));
+    let (normal_window, variance_window) =
+        (Window::Metric { side: params.normal_window, focal }, Window::Metric { side: params.variance_window, focal });
+    let normals_rect =
+        working::grow(objects_rect, variance_window.max_half(&cloud, objects_rect), cloud.width, cloud.height);
+    let normals = normals::estimate_in(&cloud, normal_window, normals_rect);
     out.timings.normals = lap();
-    let variance = flatness::normal_variance(&cloud, &normals, Window::Metric { side: params.variance_window, focal });
+    let variance = flatness::normal_variance_in(&cloud, &normals, variance_window, objects_rect);
     let flat = flatness::flat_mask(&cloud, &variance, params.variance_threshold);
     out.timings.flatness = lap();
 
     let erosion = params.erosion_depth;
-    let (mut labels, count) =
-        watershed::split(&flat, cloud.width, cloud.height, |i, d_px| d_px * cloud.depth[i] as f64 / focal > erosion);
+    let (mut labels, count) = watershed::split_within(&flat, cloud.width, cloud.height, objects_rect, |i, d_px| {
+        d_px * cloud.depth[i] as f64 / focal > erosion
+    });
     let min_area = std::f64::consts::PI * params.cup_radius * params.cup_radius;
     let regions = segment::regions(&cloud, &normals, &mut labels, count, min_area);
     out.timings.segment = lap();

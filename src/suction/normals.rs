@@ -14,7 +14,7 @@
 use rayon::prelude::*;
 
 use super::integral::Integral;
-use super::working::Cloud;
+use super::working::{self, Cloud, Rect};
 
 /// Side of a square window, in pixels or in metres (converted at each pixel's own depth).
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -46,6 +46,31 @@ impl Window {
     }
 }
 
+impl Window {
+    /// The largest half-size any pixel of `rect` (working-image coordinates) gets: the one at the
+    /// rect's nearest reading (0 when it has none).
+    pub fn max_half(&self, cloud: &Cloud, rect: Rect) -> usize {
+        let (i0, j0, i1, j1) = rect;
+        let mut nearest = f32::INFINITY;
+        for j in j0..j1.max(j0) {
+            if i0 >= i1 {
+                break;
+            }
+            for &z in &cloud.depth[j * cloud.width + i0..j * cloud.width + i1] {
+                // NaN compares false: holes are skipped.
+                if z < nearest {
+                    nearest = z;
+                }
+            }
+        }
+        if nearest.is_finite() {
+            self.half_at(nearest)
+        } else {
+            0
+        }
+    }
+}
+
 /// The minimum number of valid pixels a window must hold: half of the (clipped) window, at least 3.
 #[inline]
 pub fn min_valid(window_pixels: usize) -> f64 {
@@ -54,23 +79,37 @@ pub fn min_valid(window_pixels: usize) -> f64 {
 
 /// Approach vectors (unit, into the surface; `[NaN; 3]` where there is none) for every pixel of `cloud`.
 pub fn estimate(cloud: &Cloud, window: Window) -> Vec<[f32; 3]> {
+    estimate_in(cloud, window, (0, 0, cloud.width, cloud.height))
+}
+
+/// [`estimate`] for the pixels of `rect` only (working-image coordinates; `[NaN; 3]` elsewhere): the
+/// same values there, at the cost of `rect` plus the windows' reach instead of the whole cloud.
+pub fn estimate_in(cloud: &Cloud, window: Window, rect: Rect) -> Vec<[f32; 3]> {
     let (w, h) = (cloud.width, cloud.height);
-    let moments = Integral::<9>::build(w, h, |i| {
-        let p = cloud.points[i];
+    let mut out = vec![[f32::NAN; 3]; w * h];
+    let (i0, j0, i1, j1) = rect;
+    if i0 >= i1 || j0 >= j1 {
+        return out;
+    }
+    // The table spans every window of `rect` clipped to the cloud, so clipping it to the table is the
+    // same as clipping it to the cloud.
+    let (t0, s0, t1, s1) = working::grow(rect, window.max_half(cloud, rect), w, h);
+    let moments = Integral::<9>::build(t1 - t0, s1 - s0, |u, v| {
+        let p = cloud.points[(s0 + v) * w + t0 + u];
         if p[0].is_nan() {
             return None;
         }
         let (x, y, z) = (p[0] as f64, p[1] as f64, p[2] as f64);
         Some([1.0, x, y, z, x * x, x * y, y * y, x * z, y * z])
     });
-    let mut out = vec![[f32::NAN; 3]; w * h];
-    out.par_chunks_mut(w).enumerate().for_each(|(v, row)| {
-        for (u, n) in row.iter_mut().enumerate() {
+    out[j0 * w..j1 * w].par_chunks_mut(w).enumerate().for_each(|(dj, row)| {
+        let v = j0 + dj;
+        for (u, n) in row.iter_mut().enumerate().take(i1).skip(i0) {
             let z = cloud.depth[v * w + u];
             if z.is_nan() {
                 continue;
             }
-            let (m, pixels) = moments.window(u, v, window.half_at(z));
+            let (m, pixels) = moments.window(u - t0, v - s0, window.half_at(z));
             if m[0] < min_valid(pixels) {
                 continue;
             }

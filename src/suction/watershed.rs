@@ -168,6 +168,38 @@ pub fn split(mask: &[bool], width: usize, height: usize, is_core: impl Fn(usize,
     (labels, count + rest_count)
 }
 
+/// [`split`] of a `mask` whose pixels all lie inside `rect` (`(i0, j0, i1, j1)`, exclusive ends): the
+/// same labels, at the cost of `rect` instead of the whole image. The sub-image is `rect` plus a ring
+/// of one off-mask pixel (where the image allows), so distances to the nearest off-mask pixel, the
+/// raster order of the markers and the flood are those of the whole image.
+pub fn split_within(
+    mask: &[bool],
+    width: usize,
+    height: usize,
+    rect: (usize, usize, usize, usize),
+    is_core: impl Fn(usize, f64) -> bool,
+) -> (Vec<u32>, u32) {
+    let mut labels = vec![0u32; width * height];
+    let (i0, j0, i1, j1) = rect;
+    if i0 >= i1 || j0 >= j1 {
+        return (labels, 0);
+    }
+    let (i0, j0) = (i0.saturating_sub(1), j0.saturating_sub(1));
+    let (i1, j1) = ((i1 + 1).min(width), (j1 + 1).min(height));
+    let sw = i1 - i0;
+    let sub: Vec<bool> = (j0..j1).flat_map(|j| mask[j * width + i0..j * width + i1].iter().copied()).collect();
+    let (sub_labels, count) = split(&sub, sw, j1 - j0, |k, d| is_core((j0 + k / sw) * width + i0 + k % sw, d));
+    for (dj, row) in sub_labels.chunks(sw).enumerate() {
+        let j = j0 + dj;
+        labels[j * width + i0..j * width + i1].copy_from_slice(row);
+    }
+    debug_assert!(
+        labels.iter().zip(mask).all(|(&l, &m)| !m || l != 0),
+        "a mask pixel outside the rect given to split_within"
+    );
+    (labels, count)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -139,6 +139,22 @@ impl Cloud {
     }
 }
 
+/// The bounding box of `cloud`'s object pixels in working-image coordinates, or None: every flat
+/// pixel, region and grasp lies inside it, so the per-pixel stages only need it plus their windows.
+pub fn object_rect(cloud: &Cloud) -> Option<Rect> {
+    let w = cloud.width;
+    let (mut i0, mut j0, mut i1, mut j1) = (usize::MAX, usize::MAX, 0, 0);
+    for (j, row) in cloud.object.chunks(w.max(1)).enumerate() {
+        let Some(first) = row.iter().position(|&o| o) else { continue };
+        let last = row.iter().rposition(|&o| o).unwrap_or(first);
+        i0 = i0.min(first);
+        i1 = i1.max(last + 1);
+        j0 = j0.min(j);
+        j1 = j + 1;
+    }
+    (i0 != usize::MAX).then_some((i0, j0, i1, j1))
+}
+
 /// The bounding box of the object pixels with a reading (`objects` = None: every reading), or None.
 pub fn object_bbox(depth: &DepthMap, objects: Option<&Mask>) -> Option<Rect> {
     let w = depth.width();
