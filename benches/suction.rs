@@ -54,9 +54,19 @@ fn frame(width: usize, height: usize, focal: f64) -> Frame {
 
 /// Median wall time of each stage over a few runs: where the time goes, next to criterion's totals.
 fn print_stage_medians(f: &Frame, params: &SuctionParams) {
-    let runs: Vec<_> =
-        (0..31).map(|_| detect(&f.depth, &f.intrinsics, Some(&f.objects), params).unwrap().timings).collect();
-    let mut line = String::from("  stage medians (ms):");
+    // SUCTION_STAGE_RUNS=N changes the count (e.g. to measure CPU time per call with `perf stat`).
+    let count = std::env::var("SUCTION_STAGE_RUNS").ok().and_then(|n| n.parse().ok()).unwrap_or(101usize).max(1);
+    let mut totals = Vec::new();
+    let runs: Vec<_> = (0..count)
+        .map(|_| {
+            let start = std::time::Instant::now();
+            let t = detect(&f.depth, &f.intrinsics, Some(&f.objects), params).unwrap().timings;
+            totals.push(start.elapsed().as_secs_f64() * 1e3);
+            t
+        })
+        .collect();
+    totals.sort_by(f64::total_cmp);
+    let mut line = format!("  call median {:.2} ms; stage medians (ms):", totals[totals.len() / 2]);
     for k in 0..runs[0].named().len() {
         let mut t: Vec<f64> = runs.iter().map(|r| r.named()[k].1.as_secs_f64() * 1e3).collect();
         t.sort_by(f64::total_cmp);

@@ -19,8 +19,8 @@ pub struct Integral<const N: usize> {
     table: Vec<[f64; N]>,
 }
 
-/// Rows per parallel block.
-const BLOCK_ROWS: usize = 32;
+/// Fewest rows per parallel block.
+const MIN_BLOCK_ROWS: usize = 32;
 
 impl<const N: usize> Integral<N> {
     /// Builds the table of `value(u, v)` for every pixel (column u, row v); `None` adds nothing (how
@@ -28,11 +28,14 @@ impl<const N: usize> Integral<N> {
     pub fn build(width: usize, height: usize, value: impl Fn(usize, usize) -> Option<[f64; N]> + Sync) -> Self {
         let stride = width + 1;
         let mut table = vec![[0.0; N]; stride * (height + 1)];
+        // One block per thread: every block but the first is passed over twice (local sums, then the
+        // blocks above), so fewer blocks cost less memory traffic.
+        let block_rows = MIN_BLOCK_ROWS.max(height.div_ceil(rayon::current_num_threads()));
         // Blocks of rows 1..=height, each summed as if it were alone.
-        table[stride..].par_chunks_mut(stride * BLOCK_ROWS).enumerate().for_each(|(b, block)| {
+        table[stride..].par_chunks_mut(stride * block_rows).enumerate().for_each(|(b, block)| {
             let rows = block.len() / stride;
             for r in 0..rows {
-                let v = b * BLOCK_ROWS + r;
+                let v = b * block_rows + r;
                 let (above, this) = block.split_at_mut(r * stride);
                 let this = &mut this[..stride];
                 let mut run = [0.0; N];
@@ -55,11 +58,11 @@ impl<const N: usize> Integral<N> {
             }
         });
         // Chain the blocks: offset of block b = sum of the last rows of blocks 0..b.
-        let block_count = height.div_ceil(BLOCK_ROWS);
+        let block_count = height.div_ceil(block_rows);
         let mut offsets: Vec<Vec<[f64; N]>> = Vec::with_capacity(block_count);
         offsets.push(vec![[0.0; N]; stride]);
         for b in 1..block_count {
-            let last_row_of_prev = b * BLOCK_ROWS; // table row index (1-based rows)
+            let last_row_of_prev = b * block_rows; // table row index (1-based rows)
             let prev_last = &table[last_row_of_prev * stride..(last_row_of_prev + 1) * stride];
             let mut off = offsets[b - 1].clone();
             for (o, p) in off.iter_mut().zip(prev_last) {
@@ -69,7 +72,7 @@ impl<const N: usize> Integral<N> {
             }
             offsets.push(off);
         }
-        table[stride..].par_chunks_mut(stride * BLOCK_ROWS).enumerate().skip(1).for_each(|(b, block)| {
+        table[stride..].par_chunks_mut(stride * block_rows).enumerate().skip(1).for_each(|(b, block)| {
             let off = &offsets[b];
             for row in block.chunks_mut(stride) {
                 for (t, o) in row.iter_mut().zip(off) {

@@ -247,12 +247,56 @@ fn write_input_labels(
         let v = v0 + dv;
         let j = dv / s;
         let src = depth.row(v);
+        let mask = objects.map(|m| &m.data()[v * w..(v + 1) * w]);
         let labels_row = &labels[j * cloud.width..(j + 1) * cloud.width];
-        for u in u0..u1 {
-            let l = labels_row[(u - u0) / s];
-            if l != 0 && !src[u].is_nan() && objects.is_none_or(|m| m.data()[v * w + u]) {
-                row[u] = l;
+        // Per working pixel, so that the (many) unlabelled blocks cost one test each.
+        for (i, &l) in labels_row.iter().enumerate() {
+            if l == 0 {
+                continue;
+            }
+            for u in u0 + i * s..(u0 + (i + 1) * s).min(u1) {
+                if !src[u].is_nan() && mask.is_none_or(|m| m[u]) {
+                    row[u] = l;
+                }
             }
         }
     });
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use proptest::prelude::*;
+
+    proptest! {
+        #[test]
+        fn input_labels_match_a_per_input_pixel_lookup(
+            (w, h) in (1usize..60, 1usize..20),
+            seed in any::<u64>(),
+            scale in 1usize..5,
+            crop in (0usize..60, 0usize..20, 0usize..60, 0usize..20),
+        ) {
+            let mut state = seed | 1;
+            let mut next = move || { state ^= state << 13; state ^= state >> 7; state ^= state << 17; state };
+            let depth: Vec<f32> = (0..w * h).map(|_| if next() % 4 == 0 { f32::NAN } else { 1.0 }).collect();
+            let depth = DepthMap::new(w, h, depth).unwrap();
+            let mask = Mask::new(w, h, (0..w * h).map(|_| next() % 3 != 0).collect()).unwrap();
+            let (a, b, c, d) = crop;
+            let crop = ((a % w).min(c % w), (b % h).min(d % h), (a % w).max(c % w) + 1, (b % h).max(d % h) + 1);
+            let k = Intrinsics::new(w, h, 50.0, 50.0, w as f64 / 2.0, h as f64 / 2.0).unwrap();
+            let cloud = Cloud::from_crop(&depth, &k, Some(&mask), crop, scale);
+            let labels: Vec<u32> = (0..cloud.width * cloud.height).map(|_| (next() % 3) as u32).collect();
+            let mut fast = vec![0u32; w * h];
+            write_input_labels(&mut fast, &depth, Some(&mask), &cloud, &labels, crop);
+            let (u0, v0, u1, v1) = crop;
+            for v in 0..h {
+                for u in 0..w {
+                    let inside = (u0..u1).contains(&u) && (v0..v1).contains(&v);
+                    let l = if inside { labels[(v - v0) / scale * cloud.width + (u - u0) / scale] } else { 0 };
+                    let expected = if l != 0 && !depth.at(u, v).is_nan() && mask.at(u, v) { l } else { 0 };
+                    prop_assert_eq!(fast[v * w + u], expected, "pixel ({}, {})", u, v);
+                }
+            }
+        }
+    }
 }

@@ -39,8 +39,9 @@ impl Window {
             Window::Pixels(h) => h,
             Window::Metric { side, focal } => {
                 let pixels = side * focal / z as f64;
-                // Capped so that a nonsense depth cannot make a window of the whole image.
-                ((pixels - 1.0) / 2.0).round().clamp(1.0, 64.0) as usize
+                // Capped so that a nonsense depth cannot make a window of the whole image. Rounding
+                // a value in [1, 64] is truncating it plus one half (no libm call per pixel).
+                (((pixels - 1.0) / 2.0).clamp(1.0, 64.0) + 0.5) as usize
             }
         }
     }
@@ -125,8 +126,9 @@ pub fn estimate_in(cloud: &Cloud, window: Window, rect: Rect) -> Vec<[f32; 3]> {
 /// `[n, Σx, Σy, Σz, Σxx, Σxy, Σyy, Σxz, Σyz]`, or None when the points are (nearly) collinear.
 #[inline]
 pub fn plane_approach(m: &[f64; 9]) -> Option<[f32; 3]> {
-    let n = m[0];
-    let (mx, my, mz) = (m[1] / n, m[2] / n, m[3] / n);
+    // One division per reciprocal instead of one per use: this runs for every pixel.
+    let inv_n = 1.0 / m[0];
+    let (mx, my, mz) = (m[1] * inv_n, m[2] * inv_n, m[3] * inv_n);
     // Central moments: the fit is done about the window's mean, which removes the offset c.
     let cxx = m[4] - m[1] * mx;
     let cxy = m[5] - m[1] * my;
@@ -138,8 +140,9 @@ pub fn plane_approach(m: &[f64; 9]) -> Option<[f32; 3]> {
     if !(cxx > 0.0 && cyy > 0.0 && det > 1e-9 * cxx * cyy) {
         return None;
     }
-    let a = (cxz * cyy - cyz * cxy) / det;
-    let b = (cyz * cxx - cxz * cxy) / det;
-    let norm = (a * a + b * b + 1.0).sqrt();
-    Some([(-a / norm) as f32, (-b / norm) as f32, (1.0 / norm) as f32])
+    let inv_det = 1.0 / det;
+    let a = (cxz * cyy - cyz * cxy) * inv_det;
+    let b = (cyz * cxx - cxz * cxy) * inv_det;
+    let inv_norm = 1.0 / (a * a + b * b + 1.0).sqrt();
+    Some([(-a * inv_norm) as f32, (-b * inv_norm) as f32, inv_norm as f32])
 }

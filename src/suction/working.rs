@@ -72,38 +72,36 @@ impl Cloud {
         let mut object = vec![false; n];
         let (w_in, src) = (depth.width(), depth.data());
         let mask = objects.map(|m| m.data());
-        out_depth.par_chunks_mut(width).zip(object.par_chunks_mut(width)).enumerate().for_each(|(j, (drow, orow))| {
-            let (r0, r1) = (v0 + j * s, (v0 + (j + 1) * s).min(v1));
-            for i in 0..width {
-                let (c0, c1) = (u0 + i * s, (u0 + (i + 1) * s).min(u1));
-                let (mut sum, mut valid, mut obj) = (0.0f32, 0usize, 0usize);
+        let cols = u1 - u0;
+        out_depth.par_chunks_mut(width).zip(object.par_chunks_mut(width)).enumerate().for_each_init(
+            || BlockSums::new(cols),
+            |acc, (j, (drow, orow))| {
+                let (r0, r1) = (v0 + j * s, (v0 + (j + 1) * s).min(v1));
+                acc.clear();
                 for r in r0..r1 {
                     let base = r * w_in;
-                    for c in c0..c1 {
-                        let z = src[base + c];
-                        if !z.is_nan() {
-                            sum += z;
-                            valid += 1;
-                            obj += mask.is_none_or(|m| m[base + c]) as usize;
-                        }
+                    acc.add_row(&src[base + u0..base + u1], mask.map(|m| &m[base + u0..base + u1]));
+                }
+                for i in 0..width {
+                    let (c0, c1) = (i * s, ((i + 1) * s).min(cols));
+                    let (sum, valid, obj) = acc.block(c0, c1);
+                    let cells = (r1 - r0) * (c1 - c0);
+                    // A block needs half its cells read, so that a block straddling a hole is not one
+                    // stray reading.
+                    if valid > 0 && 2 * valid >= cells {
+                        drow[i] = sum / valid as f32;
+                        // An object when at least half of its readings are, and its centre pixel (where
+                        // a grasp on it is reported) is an object pixel with a reading.
+                        let (cu, cv) = (u0 + i * s + s / 2, v0 + j * s + s / 2);
+                        let centre_ok = cu < u1 && cv < v1 && {
+                            let c = cv * w_in + cu;
+                            !src[c].is_nan() && mask.is_none_or(|m| m[c])
+                        };
+                        orow[i] = centre_ok && 2 * obj >= valid;
                     }
                 }
-                let cells = (r1 - r0) * (c1 - c0);
-                // A block needs half its cells read, so that a block straddling a hole is not one stray
-                // reading.
-                if valid > 0 && 2 * valid >= cells {
-                    drow[i] = sum / valid as f32;
-                    // An object when at least half of its readings are, and its centre pixel (where a
-                    // grasp on it is reported) is an object pixel with a reading.
-                    let (cu, cv) = (u0 + i * s + s / 2, v0 + j * s + s / 2);
-                    let centre_ok = cu < u1 && cv < v1 && {
-                        let c = cv * w_in + cu;
-                        !src[c].is_nan() && mask.is_none_or(|m| m[c])
-                    };
-                    orow[i] = centre_ok && 2 * obj >= valid;
-                }
-            }
-        });
+            },
+        );
         let z_ref = median_of(out_depth.iter().copied().filter(|z| !z.is_nan()).step_by(7).collect()).unwrap_or(1.0);
         let origin = intrinsics.deproject(width as f64 / 2.0, height as f64 / 2.0, z_ref as f64);
         let mut points = vec![[f32::NAN; 3]; n];
@@ -139,6 +137,58 @@ impl Cloud {
     }
 }
 
+/// Per-column sums over the input rows of one block row: the rows are added whole (contiguous,
+/// branch-free, vectorised), then each block adds its few columns.
+struct BlockSums {
+    sum: Vec<f32>,
+    valid: Vec<u32>,
+    object: Vec<u32>,
+}
+
+impl BlockSums {
+    fn new(cols: usize) -> Self {
+        BlockSums { sum: vec![0.0; cols], valid: vec![0; cols], object: vec![0; cols] }
+    }
+
+    fn clear(&mut self) {
+        self.sum.fill(0.0);
+        self.valid.fill(0);
+        self.object.fill(0);
+    }
+
+    /// Adds one input row's readings (holes add nothing) and, among them, its object pixels.
+    fn add_row(&mut self, depth: &[f32], mask: Option<&[bool]>) {
+        let cols = self.sum.iter_mut().zip(self.valid.iter_mut()).zip(self.object.iter_mut()).zip(depth);
+        match mask {
+            Some(mask) => {
+                for ((((sum, valid), object), &z), &m) in cols.zip(mask) {
+                    let read = !z.is_nan();
+                    *sum += if read { z } else { 0.0 };
+                    *valid += read as u32;
+                    *object += (read & m) as u32;
+                }
+            }
+            None => {
+                for (((sum, valid), object), &z) in cols {
+                    let read = !z.is_nan();
+                    *sum += if read { z } else { 0.0 };
+                    *valid += read as u32;
+                    *object += read as u32;
+                }
+            }
+        }
+    }
+
+    /// Depth sum, readings and object readings of columns `c0..c1`.
+    #[inline]
+    fn block(&self, c0: usize, c1: usize) -> (f32, usize, usize) {
+        let sum = self.sum[c0..c1].iter().sum();
+        let valid: u32 = self.valid[c0..c1].iter().sum();
+        let object: u32 = self.object[c0..c1].iter().sum();
+        (sum, valid as usize, object as usize)
+    }
+}
+
 /// The bounding box of `cloud`'s object pixels in working-image coordinates, or None: every flat
 /// pixel, region and grasp lies inside it, so the per-pixel stages only need it plus their windows.
 pub fn object_rect(cloud: &Cloud) -> Option<Rect> {
@@ -155,6 +205,9 @@ pub fn object_rect(cloud: &Cloud) -> Option<Rect> {
     (i0 != usize::MAX).then_some((i0, j0, i1, j1))
 }
 
+/// Pixels per chunk of the bounding-box scan.
+const SCAN_CHUNK: usize = 64;
+
 /// The bounding box of the object pixels with a reading (`objects` = None: every reading), or None.
 pub fn object_bbox(depth: &DepthMap, objects: Option<&Mask>) -> Option<Rect> {
     let w = depth.width();
@@ -162,9 +215,22 @@ pub fn object_bbox(depth: &DepthMap, objects: Option<&Mask>) -> Option<Rect> {
         .into_par_iter()
         .map(|v| {
             let row = depth.row(v);
-            let is_obj = |u: usize| !row[u].is_nan() && objects.is_none_or(|m| m.data()[v * w + u]);
-            let first = (0..w).find(|&u| is_obj(u))?;
-            let last = (0..w).rev().find(|&u| is_obj(u))?;
+            let mask = objects.map(|m| &m.data()[v * w..(v + 1) * w]);
+            let is_obj = |u: usize| !row[u].is_nan() && mask.is_none_or(|m| m[u]);
+            // Most of a row is background: test whole chunks with a branch-free (vectorised) `any`
+            // and look for the exact pixel only in the chunk that has one.
+            let chunk_has_object = |c: usize| {
+                let (a, b) = (c * SCAN_CHUNK, ((c + 1) * SCAN_CHUNK).min(w));
+                match mask {
+                    Some(m) => row[a..b].iter().zip(&m[a..b]).fold(false, |acc, (z, &o)| acc | (o & !z.is_nan())),
+                    None => row[a..b].iter().fold(false, |acc, z| acc | !z.is_nan()),
+                }
+            };
+            let chunks = w.div_ceil(SCAN_CHUNK);
+            let first_chunk = (0..chunks).find(|&c| chunk_has_object(c))?;
+            let last_chunk = (first_chunk..chunks).rev().find(|&c| chunk_has_object(c))?;
+            let first = (first_chunk * SCAN_CHUNK..w).find(|&u| is_obj(u))?;
+            let last = (first..((last_chunk + 1) * SCAN_CHUNK).min(w)).rev().find(|&u| is_obj(u))?;
             Some((first, last + 1))
         })
         .collect();
@@ -236,6 +302,69 @@ fn median_of(mut v: Vec<f32>) -> Option<f32> {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use proptest::prelude::*;
+
+    /// Random depth (about a quarter holes) and object mask of a random size.
+    fn frame() -> impl Strategy<Value = (DepthMap, Mask)> {
+        (1usize..150, 1usize..12).prop_flat_map(|(w, h)| {
+            let cell = prop_oneof![1 => Just(f32::NAN), 3 => 0.5f32..1.5];
+            (proptest::collection::vec(cell, w * h), proptest::collection::vec(proptest::bool::weighted(0.3), w * h))
+                .prop_map(move |(d, m)| (DepthMap::new(w, h, d).unwrap(), Mask::new(w, h, m).unwrap()))
+        })
+    }
+
+    proptest! {
+        #[test]
+        fn object_bbox_matches_a_scan_of_every_pixel((depth, mask) in frame(), masked in any::<bool>()) {
+            let objects = masked.then_some(&mask);
+            let (w, h) = (depth.width(), depth.height());
+            let mut naive: Option<Rect> = None;
+            for v in 0..h {
+                for u in 0..w {
+                    if !depth.at(u, v).is_nan() && objects.is_none_or(|m| m.at(u, v)) {
+                        let (u0, v0, u1, v1) = naive.unwrap_or((u, v, u + 1, v + 1));
+                        naive = Some((u0.min(u), v0.min(v), u1.max(u + 1), v1.max(v + 1)));
+                    }
+                }
+            }
+            prop_assert_eq!(object_bbox(&depth, objects), naive);
+        }
+
+        #[test]
+        fn block_averages_match_per_block_sums((depth, mask) in frame(), scale in 1usize..5, crop in (0usize..150, 0usize..12, 0usize..150, 0usize..12)) {
+            let (w, h) = (depth.width(), depth.height());
+            let (a, b, c, d) = crop;
+            let crop = ((a % w).min(c % w), (b % h).min(d % h), (a % w).max(c % w) + 1, (b % h).max(d % h) + 1);
+            let k = Intrinsics::new(w, h, 50.0, 50.0, w as f64 / 2.0, h as f64 / 2.0).unwrap();
+            let cloud = Cloud::from_crop(&depth, &k, Some(&mask), crop, scale);
+            let (u0, v0, u1, v1) = crop;
+            for j in 0..cloud.height {
+                for i in 0..cloud.width {
+                    let (r0, r1, c0, c1) = (v0 + j * scale, (v0 + (j + 1) * scale).min(v1), u0 + i * scale, (u0 + (i + 1) * scale).min(u1));
+                    let (mut sum, mut valid, mut obj) = (0.0f64, 0usize, 0usize);
+                    for r in r0..r1 {
+                        for c in c0..c1 {
+                            let z = depth.at(c, r);
+                            if !z.is_nan() {
+                                sum += z as f64;
+                                valid += 1;
+                                obj += mask.at(c, r) as usize;
+                            }
+                        }
+                    }
+                    let n = j * cloud.width + i;
+                    if valid > 0 && 2 * valid >= (r1 - r0) * (c1 - c0) {
+                        prop_assert!((cloud.depth[n] as f64 - sum / valid as f64).abs() < 1e-5, "block ({}, {})", i, j);
+                        let (cu, cv) = (c0 + scale / 2, r0 + scale / 2);
+                        let centre = cu < u1 && cv < v1 && !depth.at(cu, cv).is_nan() && mask.at(cu, cv);
+                        prop_assert_eq!(cloud.object[n], centre && 2 * obj >= valid, "block ({}, {})", i, j);
+                    } else {
+                        prop_assert!(cloud.depth[n].is_nan() && !cloud.object[n], "block ({}, {})", i, j);
+                    }
+                }
+            }
+        }
+    }
 
     #[test]
     fn block_average_ignores_holes_and_keeps_the_block_centre_ray() {
