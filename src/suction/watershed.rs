@@ -19,25 +19,34 @@ use super::segment::label_components;
 /// Exact squared Euclidean distance (pixels^2) from each `mask` pixel to the nearest pixel outside the
 /// mask, counting everything beyond the image border as outside; 0 off the mask.
 ///
-/// Felzenszwalb and Huttenlocher's separable lower-envelope algorithm: O(pixels).
+/// Separable, O(pixels): exact column distances by two sweeps, then Felzenszwalb and Huttenlocher's
+/// lower envelope along each row.
 pub fn squared_distance(mask: &[bool], width: usize, height: usize) -> Vec<u32> {
-    const INF: i64 = i64::MAX / 4;
     let (w, h) = (width, height);
-    // Columns: squared vertical distance to the nearest background, borders included.
+    // Columns: squared vertical distance to the nearest background, borders included. On a binary
+    // input this is the nearer of the background above and below: two sweeps down and up the
+    // rows, each a whole row at a time (contiguous), instead of a lower envelope per column.
     let mut g = vec![0i64; w * h];
-    let mut f = vec![0i64; h.max(w)];
-    let mut d = vec![0i64; h.max(w)];
-    let mut env = Envelope::with_capacity(h.max(w));
-    for u in 0..w {
-        for v in 0..h {
-            f[v] = if mask[v * w + u] { INF } else { 0 };
-        }
-        env.transform(&f[..h], &mut d[..h]);
-        for v in 0..h {
-            let border = ((v + 1).min(h - v) as i64).pow(2);
-            g[v * w + u] = d[v].min(border);
+    let mut run = vec![0i64; w];
+    for v in 0..h {
+        // Distance to the background at or above (row -1 is background).
+        for ((r, &m), gv) in run.iter_mut().zip(&mask[v * w..(v + 1) * w]).zip(&mut g[v * w..(v + 1) * w]) {
+            *r = if m { *r + 1 } else { 0 };
+            *gv = *r;
         }
     }
+    run.fill(0);
+    for v in (0..h).rev() {
+        // ... and at or below (row h is background); squared, the nearer of the two.
+        for ((r, &m), gv) in run.iter_mut().zip(&mask[v * w..(v + 1) * w]).zip(&mut g[v * w..(v + 1) * w]) {
+            *r = if m { *r + 1 } else { 0 };
+            let d = (*gv).min(*r);
+            *gv = d * d;
+        }
+    }
+    let mut f = vec![0i64; w];
+    let mut d = vec![0i64; w];
+    let mut env = Envelope::with_capacity(w);
     let mut out = vec![0u32; w * h];
     for v in 0..h {
         f[..w].copy_from_slice(&g[v * w..(v + 1) * w]);
@@ -155,7 +164,8 @@ pub fn split(mask: &[bool], width: usize, height: usize, is_core: impl Fn(usize,
     let d2 = squared_distance(mask, width, height);
     let core: Vec<bool> = d2.iter().enumerate().map(|(i, &d)| mask[i] && is_core(i, (d as f64).sqrt())).collect();
     let (markers, count) = label_components(&core, width, height);
-    let level: Vec<u32> = d2.iter().map(|&d| (d as f64).sqrt().floor() as u32).collect();
+    // Truncation is the floor of a non-negative root (and no libm call per pixel).
+    let level: Vec<u32> = d2.iter().map(|&d| (d as f64).sqrt() as u32).collect();
     let mut labels = priority_flood(mask, &level, markers, width, height);
     // Flat components no core reached.
     let rest: Vec<bool> = mask.iter().zip(&labels).map(|(&m, &l)| m && l == 0).collect();
