@@ -19,25 +19,28 @@ pub struct Integral<const N: usize> {
     table: Vec<[f64; N]>,
 }
 
-/// Rows per parallel block.
-const BLOCK_ROWS: usize = 32;
+/// Fewest rows per parallel block.
+const MIN_BLOCK_ROWS: usize = 32;
 
 impl<const N: usize> Integral<N> {
-    /// Builds the table of `value(index)` for every pixel `index = v * width + u`; `None` adds nothing
-    /// (how holes are excluded from every sum).
-    pub fn build(width: usize, height: usize, value: impl Fn(usize) -> Option<[f64; N]> + Sync) -> Self {
+    /// Builds the table of `value(u, v)` for every pixel (column u, row v); `None` adds nothing (how
+    /// holes are excluded from every sum).
+    pub fn build(width: usize, height: usize, value: impl Fn(usize, usize) -> Option<[f64; N]> + Sync) -> Self {
         let stride = width + 1;
         let mut table = vec![[0.0; N]; stride * (height + 1)];
+        // One block per thread: every block but the first is passed over twice (local sums, then the
+        // blocks above), so fewer blocks cost less memory traffic.
+        let block_rows = MIN_BLOCK_ROWS.max(height.div_ceil(rayon::current_num_threads()));
         // Blocks of rows 1..=height, each summed as if it were alone.
-        table[stride..].par_chunks_mut(stride * BLOCK_ROWS).enumerate().for_each(|(b, block)| {
+        table[stride..].par_chunks_mut(stride * block_rows).enumerate().for_each(|(b, block)| {
             let rows = block.len() / stride;
             for r in 0..rows {
-                let v = b * BLOCK_ROWS + r;
+                let v = b * block_rows + r;
                 let (above, this) = block.split_at_mut(r * stride);
                 let this = &mut this[..stride];
                 let mut run = [0.0; N];
                 for u in 0..width {
-                    if let Some(x) = value(v * width + u) {
+                    if let Some(x) = value(u, v) {
                         for c in 0..N {
                             run[c] += x[c];
                         }
@@ -55,11 +58,11 @@ impl<const N: usize> Integral<N> {
             }
         });
         // Chain the blocks: offset of block b = sum of the last rows of blocks 0..b.
-        let block_count = height.div_ceil(BLOCK_ROWS);
+        let block_count = height.div_ceil(block_rows);
         let mut offsets: Vec<Vec<[f64; N]>> = Vec::with_capacity(block_count);
         offsets.push(vec![[0.0; N]; stride]);
         for b in 1..block_count {
-            let last_row_of_prev = b * BLOCK_ROWS; // table row index (1-based rows)
+            let last_row_of_prev = b * block_rows; // table row index (1-based rows)
             let prev_last = &table[last_row_of_prev * stride..(last_row_of_prev + 1) * stride];
             let mut off = offsets[b - 1].clone();
             for (o, p) in off.iter_mut().zip(prev_last) {
@@ -69,7 +72,7 @@ impl<const N: usize> Integral<N> {
             }
             offsets.push(off);
         }
-        table[stride..].par_chunks_mut(stride * BLOCK_ROWS).enumerate().skip(1).for_each(|(b, block)| {
+        table[stride..].par_chunks_mut(stride * block_rows).enumerate().skip(1).for_each(|(b, block)| {
             let off = &offsets[b];
             for row in block.chunks_mut(stride) {
                 for (t, o) in row.iter_mut().zip(off) {
@@ -123,7 +126,7 @@ mod tests {
     fn rectangle_sums_match_direct_sums_across_block_boundaries() {
         let (w, h) = (7, 100); // several row blocks
         let value = |i: usize| if i % 5 == 0 { None } else { Some([1.0, i as f64]) };
-        let t = Integral::<2>::build(w, h, value);
+        let t = Integral::<2>::build(w, h, |u, v| value(v * w + u));
         for &(u0, v0, u1, v1) in &[(0, 0, 7, 100), (2, 30, 5, 34), (1, 63, 6, 97), (3, 3, 3, 9)] {
             let mut direct = [0.0; 2];
             for v in v0..v1 {

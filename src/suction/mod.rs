@@ -27,6 +27,8 @@ pub mod segment;
 pub mod watershed;
 pub mod working;
 
+use std::time::{Duration, Instant};
+
 use rayon::prelude::*;
 
 use crate::depth::{DepthMap, Intrinsics, Mask};
@@ -56,12 +58,49 @@ pub struct SuctionDetection {
     pub working: WorkingFrame,
     /// Debug: flat mask of the working image (row-major `working.width x working.height`).
     pub flat: Vec<bool>,
-    /// Debug: normal variance of the working image (`NaN` = undefined).
+    /// Debug: normal variance of the working image (`NaN` = undefined, and outside the bounding box of
+    /// the object pixels, where it is not needed).
     pub variance: Vec<f32>,
     /// Debug: number of regions after the watershed and the cup-area test (some may have no grasp).
     pub region_count: usize,
     /// Debug: poses refused by the interference check over all regions.
     pub refused_poses: usize,
+    /// Debug: wall time of each stage of this call.
+    pub timings: StageTimings,
+}
+
+/// Wall time of each stage of one [`detect`] call, for profiling (a few clock reads per call).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct StageTimings {
+    /// Validation, output allocation, object bounding box, median depth (input resolution).
+    pub setup: Duration,
+    /// Block averaging of the crop into the working cloud.
+    pub cloud: Duration,
+    /// Plane-fit normals.
+    pub normals: Duration,
+    /// Normal variance and the flat mask.
+    pub flatness: Duration,
+    /// Watershed split and region gathering.
+    pub segment: Duration,
+    /// Grade scores and the interference walk of every region.
+    pub walk: Duration,
+    /// Ranking and the input-resolution region labels.
+    pub output: Duration,
+}
+
+impl StageTimings {
+    /// The stages in pipeline order, with their names.
+    pub fn named(&self) -> [(&'static str, Duration); 7] {
+        [
+            ("setup", self.setup),
+            ("cloud", self.cloud),
+            ("normals", self.normals),
+            ("flatness", self.flatness),
+            ("segment", self.segment),
+            ("walk", self.walk),
+            ("output", self.output),
+        ]
+    }
 }
 
 /// The working image's placement: working pixel (i, j) averages the input pixels
@@ -92,6 +131,7 @@ impl SuctionDetection {
             variance: Vec::new(),
             region_count: 0,
             refused_poses: 0,
+            timings: StageTimings::default(),
         }
     }
 }
@@ -109,6 +149,13 @@ pub fn detect(
     objects: Option<&Mask>,
     params: &SuctionParams,
 ) -> Result<SuctionDetection> {
+    let mut clock = Instant::now();
+    let mut lap = move || {
+        let now = Instant::now();
+        let d = now - clock;
+        clock = now;
+        d
+    };
     params.validate()?;
     intrinsics.validate()?;
     let (w, h) = (depth.width(), depth.height());
@@ -126,18 +173,31 @@ pub fn detect(
         + params.tool_length * params.max_approach_angle_deg.to_radians().sin();
     let margin = intrinsics.metres_to_pixels(margin_m, z_ref).ceil() as usize;
     let crop = working::grow(bbox, margin, w, h);
+    out.timings.setup = lap();
     let cloud = Cloud::from_crop(depth, intrinsics, objects, crop, scale);
     let focal = cloud.focal();
+    out.timings.cloud = lap();
 
-    let normals = normals::estimate(&cloud, Window::Metric { side: params.normal_window, focal });
-    let variance = flatness::normal_variance(&cloud, &normals, Window::Metric { side: params.variance_window, focal });
+    // Flat pixels, regions and grasps are object pixels: the per-pixel stages run on the objects'
+    // box plus their windows, not on the margin kept around it for the tool's interference.
+    let objects_rect = working::object_rect(&cloud).unwrap_or((0, 0, 0, 0));
+    let (normal_window, variance_window) =
+        (Window::Metric { side: params.normal_window, focal }, Window::Metric { side: params.variance_window, focal });
+    let normals_rect =
+        working::grow(objects_rect, variance_window.max_half(&cloud, objects_rect), cloud.width, cloud.height);
+    let normals = normals::estimate_in(&cloud, normal_window, normals_rect);
+    out.timings.normals = lap();
+    let variance = flatness::normal_variance_in(&cloud, &normals, variance_window, objects_rect);
     let flat = flatness::flat_mask(&cloud, &variance, params.variance_threshold);
+    out.timings.flatness = lap();
 
     let erosion = params.erosion_depth;
-    let (mut labels, count) =
-        watershed::split(&flat, cloud.width, cloud.height, |i, d_px| d_px * cloud.depth[i] as f64 / focal > erosion);
+    let (mut labels, count) = watershed::split_within(&flat, cloud.width, cloud.height, objects_rect, |i, d_px| {
+        d_px * cloud.depth[i] as f64 / focal > erosion
+    });
     let min_area = std::f64::consts::PI * params.cup_radius * params.cup_radius;
     let regions = segment::regions(&cloud, &normals, &mut labels, count, min_area);
+    out.timings.segment = lap();
 
     let hand = Hand::of(params);
     let max_angle = params.max_approach_angle_deg.to_radians();
@@ -158,6 +218,7 @@ pub fn detect(
             (walk.refused, walk.found.map(|p| rank::candidate(region, p)))
         })
         .collect();
+    out.timings.walk = lap();
     out.refused_poses = walks.iter().map(|w| w.0).sum();
     let candidates: Vec<rank::Candidate> = walks.into_iter().filter_map(|w| w.1).collect();
     out.grasps = rank::rank(&cloud, &normals, candidates, params.tie_break);
@@ -167,6 +228,7 @@ pub fn detect(
         WorkingFrame { scale: cloud.scale, u0: cloud.u0, v0: cloud.v0, width: cloud.width, height: cloud.height };
     out.flat = flat;
     out.variance = variance;
+    out.timings.output = lap();
     Ok(out)
 }
 
@@ -186,12 +248,56 @@ fn write_input_labels(
         let v = v0 + dv;
         let j = dv / s;
         let src = depth.row(v);
+        let mask = objects.map(|m| &m.data()[v * w..(v + 1) * w]);
         let labels_row = &labels[j * cloud.width..(j + 1) * cloud.width];
-        for u in u0..u1 {
-            let l = labels_row[(u - u0) / s];
-            if l != 0 && !src[u].is_nan() && objects.is_none_or(|m| m.data()[v * w + u]) {
-                row[u] = l;
+        // Per working pixel, so that the (many) unlabelled blocks cost one test each.
+        for (i, &l) in labels_row.iter().enumerate() {
+            if l == 0 {
+                continue;
+            }
+            for u in u0 + i * s..(u0 + (i + 1) * s).min(u1) {
+                if !src[u].is_nan() && mask.is_none_or(|m| m[u]) {
+                    row[u] = l;
+                }
             }
         }
     });
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use proptest::prelude::*;
+
+    proptest! {
+        #[test]
+        fn input_labels_match_a_per_input_pixel_lookup(
+            (w, h) in (1usize..60, 1usize..20),
+            seed in any::<u64>(),
+            scale in 1usize..5,
+            crop in (0usize..60, 0usize..20, 0usize..60, 0usize..20),
+        ) {
+            let mut state = seed | 1;
+            let mut next = move || { state ^= state << 13; state ^= state >> 7; state ^= state << 17; state };
+            let depth: Vec<f32> = (0..w * h).map(|_| if next() % 4 == 0 { f32::NAN } else { 1.0 }).collect();
+            let depth = DepthMap::new(w, h, depth).unwrap();
+            let mask = Mask::new(w, h, (0..w * h).map(|_| next() % 3 != 0).collect()).unwrap();
+            let (a, b, c, d) = crop;
+            let crop = ((a % w).min(c % w), (b % h).min(d % h), (a % w).max(c % w) + 1, (b % h).max(d % h) + 1);
+            let k = Intrinsics::new(w, h, 50.0, 50.0, w as f64 / 2.0, h as f64 / 2.0).unwrap();
+            let cloud = Cloud::from_crop(&depth, &k, Some(&mask), crop, scale);
+            let labels: Vec<u32> = (0..cloud.width * cloud.height).map(|_| (next() % 3) as u32).collect();
+            let mut fast = vec![0u32; w * h];
+            write_input_labels(&mut fast, &depth, Some(&mask), &cloud, &labels, crop);
+            let (u0, v0, u1, v1) = crop;
+            for v in 0..h {
+                for u in 0..w {
+                    let inside = (u0..u1).contains(&u) && (v0..v1).contains(&v);
+                    let l = if inside { labels[(v - v0) / scale * cloud.width + (u - u0) / scale] } else { 0 };
+                    let expected = if l != 0 && !depth.at(u, v).is_nan() && mask.at(u, v) { l } else { 0 };
+                    prop_assert_eq!(fast[v * w + u], expected, "pixel ({}, {})", u, v);
+                }
+            }
+        }
+    }
 }

@@ -14,7 +14,7 @@
 use rayon::prelude::*;
 
 use super::integral::Integral;
-use super::working::Cloud;
+use super::working::{self, Cloud, Rect};
 
 /// Side of a square window, in pixels or in metres (converted at each pixel's own depth).
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -39,9 +39,35 @@ impl Window {
             Window::Pixels(h) => h,
             Window::Metric { side, focal } => {
                 let pixels = side * focal / z as f64;
-                // Capped so that a nonsense depth cannot make a window of the whole image.
-                ((pixels - 1.0) / 2.0).round().clamp(1.0, 64.0) as usize
+                // Capped so that a nonsense depth cannot make a window of the whole image. Rounding
+                // a value in [1, 64] is truncating it plus one half (no libm call per pixel).
+                (((pixels - 1.0) / 2.0).clamp(1.0, 64.0) + 0.5) as usize
             }
+        }
+    }
+}
+
+impl Window {
+    /// The largest half-size any pixel of `rect` (working-image coordinates) gets: the one at the
+    /// rect's nearest reading (0 when it has none).
+    pub fn max_half(&self, cloud: &Cloud, rect: Rect) -> usize {
+        let (i0, j0, i1, j1) = rect;
+        let mut nearest = f32::INFINITY;
+        for j in j0..j1.max(j0) {
+            if i0 >= i1 {
+                break;
+            }
+            for &z in &cloud.depth[j * cloud.width + i0..j * cloud.width + i1] {
+                // NaN compares false: holes are skipped.
+                if z < nearest {
+                    nearest = z;
+                }
+            }
+        }
+        if nearest.is_finite() {
+            self.half_at(nearest)
+        } else {
+            0
         }
     }
 }
@@ -54,23 +80,37 @@ pub fn min_valid(window_pixels: usize) -> f64 {
 
 /// Approach vectors (unit, into the surface; `[NaN; 3]` where there is none) for every pixel of `cloud`.
 pub fn estimate(cloud: &Cloud, window: Window) -> Vec<[f32; 3]> {
+    estimate_in(cloud, window, (0, 0, cloud.width, cloud.height))
+}
+
+/// [`estimate`] for the pixels of `rect` only (working-image coordinates; `[NaN; 3]` elsewhere): the
+/// same values there, at the cost of `rect` plus the windows' reach instead of the whole cloud.
+pub fn estimate_in(cloud: &Cloud, window: Window, rect: Rect) -> Vec<[f32; 3]> {
     let (w, h) = (cloud.width, cloud.height);
-    let moments = Integral::<9>::build(w, h, |i| {
-        let p = cloud.points[i];
+    let mut out = vec![[f32::NAN; 3]; w * h];
+    let (i0, j0, i1, j1) = rect;
+    if i0 >= i1 || j0 >= j1 {
+        return out;
+    }
+    // The table spans every window of `rect` clipped to the cloud, so clipping it to the table is the
+    // same as clipping it to the cloud.
+    let (t0, s0, t1, s1) = working::grow(rect, window.max_half(cloud, rect), w, h);
+    let moments = Integral::<9>::build(t1 - t0, s1 - s0, |u, v| {
+        let p = cloud.points[(s0 + v) * w + t0 + u];
         if p[0].is_nan() {
             return None;
         }
         let (x, y, z) = (p[0] as f64, p[1] as f64, p[2] as f64);
         Some([1.0, x, y, z, x * x, x * y, y * y, x * z, y * z])
     });
-    let mut out = vec![[f32::NAN; 3]; w * h];
-    out.par_chunks_mut(w).enumerate().for_each(|(v, row)| {
-        for (u, n) in row.iter_mut().enumerate() {
+    out[j0 * w..j1 * w].par_chunks_mut(w).enumerate().for_each(|(dj, row)| {
+        let v = j0 + dj;
+        for (u, n) in row.iter_mut().enumerate().take(i1).skip(i0) {
             let z = cloud.depth[v * w + u];
             if z.is_nan() {
                 continue;
             }
-            let (m, pixels) = moments.window(u, v, window.half_at(z));
+            let (m, pixels) = moments.window(u - t0, v - s0, window.half_at(z));
             if m[0] < min_valid(pixels) {
                 continue;
             }
@@ -86,8 +126,9 @@ pub fn estimate(cloud: &Cloud, window: Window) -> Vec<[f32; 3]> {
 /// `[n, Σx, Σy, Σz, Σxx, Σxy, Σyy, Σxz, Σyz]`, or None when the points are (nearly) collinear.
 #[inline]
 pub fn plane_approach(m: &[f64; 9]) -> Option<[f32; 3]> {
-    let n = m[0];
-    let (mx, my, mz) = (m[1] / n, m[2] / n, m[3] / n);
+    // One division per reciprocal instead of one per use: this runs for every pixel.
+    let inv_n = 1.0 / m[0];
+    let (mx, my, mz) = (m[1] * inv_n, m[2] * inv_n, m[3] * inv_n);
     // Central moments: the fit is done about the window's mean, which removes the offset c.
     let cxx = m[4] - m[1] * mx;
     let cxy = m[5] - m[1] * my;
@@ -99,8 +140,9 @@ pub fn plane_approach(m: &[f64; 9]) -> Option<[f32; 3]> {
     if !(cxx > 0.0 && cyy > 0.0 && det > 1e-9 * cxx * cyy) {
         return None;
     }
-    let a = (cxz * cyy - cyz * cxy) / det;
-    let b = (cyz * cxx - cxz * cxy) / det;
-    let norm = (a * a + b * b + 1.0).sqrt();
-    Some([(-a / norm) as f32, (-b / norm) as f32, (1.0 / norm) as f32])
+    let inv_det = 1.0 / det;
+    let a = (cxz * cyy - cyz * cxy) * inv_det;
+    let b = (cyz * cxx - cxz * cxy) * inv_det;
+    let inv_norm = 1.0 / (a * a + b * b + 1.0).sqrt();
+    Some([(-a * inv_norm) as f32, (-b * inv_norm) as f32, inv_norm as f32])
 }
