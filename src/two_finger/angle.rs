@@ -9,10 +9,11 @@ use super::edges::{row_edges, Edge, EdgeConfig, Side};
 use super::insertion::{reach, FingerFootprint};
 use super::pairing::{pair_row, Pair, PairConfig, PairCounts, SideCandidate};
 use super::params::TwoFingerParams;
-use super::rotate::{Rotation, WorkingGrid};
+use super::pool::WorkingGrid;
+use super::rotate::Rotation;
 use super::score::{side_linearity, RowEdges};
-use super::window::{min_filter, MinScratch};
-use crate::depth::Intrinsics;
+use super::window::{vertical_min, MinScratch};
+use crate::depth::{DepthMap, Intrinsics, Mask};
 
 /// Quantities fixed for a frame, in samples of the working grid.
 #[derive(Clone, Copy, Debug)]
@@ -46,8 +47,35 @@ pub struct AngleStats {
     pub right_candidates: usize,
     /// Pairs passing every geometric test before the opening is snapped.
     pub pairs_formed: usize,
-    /// Pairs kept after snapping the opening (before merging).
+    /// Pairs kept after snapping the opening (before merging) whose centre is an object pixel with
+    /// a reading in the original image.
     pub pairs_kept: usize,
+}
+
+/// The original image's object pixels: the final check of a grasp centre.
+///
+/// Pairing checks the centre in the rotated working grid, where one sample stands for a block of
+/// pixels (the nearest reading's) and the centre is rounded to a sample. Mapped back to the original
+/// image, a centre at an object's ragged border can land on the pixel beside it; this check makes
+/// "a grasp's centre lies on an object pixel" hold exactly where the caller looks.
+#[derive(Clone, Copy)]
+pub struct ObjectPixels<'a> {
+    /// The full depth map.
+    pub depth: &'a DepthMap,
+    /// Which pixels are objects (`None`: every pixel with a reading).
+    pub objects: Option<&'a Mask>,
+}
+
+impl ObjectPixels<'_> {
+    /// Whether the pixel nearest to (u, v) is an object pixel with a reading.
+    pub fn contains(&self, u: f64, v: f64) -> bool {
+        let (u, v) = (u.round(), v.round());
+        if !(u >= 0.0 && v >= 0.0 && u < self.depth.width() as f64 && v < self.depth.height() as f64) {
+            return false;
+        }
+        let (u, v) = (u as usize, v as usize);
+        !self.depth.at(u, v).is_nan() && self.objects.is_none_or(|m| m.at(u, v))
+    }
 }
 
 /// A pair mapped back to the original image.
@@ -71,7 +99,7 @@ pub struct AngleWorkspace {
     depth: Vec<f32>,
     obstacle: Vec<f32>,
     object: Vec<bool>,
-    filtered: Vec<f32>,
+    vertical: Vec<f32>,
     scratch: MinScratch,
     rows: RowEdges,
     lefts: Vec<SideCandidate>,
@@ -83,6 +111,7 @@ pub struct AngleWorkspace {
 pub fn process_angle(
     theta: f64,
     grid: &WorkingGrid,
+    original: ObjectPixels,
     intrinsics: &Intrinsics,
     geom: &FrameGeometry,
     params: &TwoFingerParams,
@@ -92,8 +121,8 @@ pub fn process_angle(
     let rot = Rotation::new(theta, grid.width, grid.height);
     let (w, h) = (rot.width, rot.height);
     rot.fill(grid, &mut ws.depth, &mut ws.obstacle, &mut ws.object);
-    ws.filtered.resize(w * h, 0.0);
-    min_filter(&ws.obstacle, w, h, geom.footprint.window(), &mut ws.filtered, &mut ws.scratch);
+    let hw = geom.footprint.half_width;
+    vertical_min(&ws.obstacle, w, h, hw, hw, &mut ws.vertical, &mut ws.scratch);
 
     ws.rows.clear();
     for row in ws.depth.chunks_exact(w) {
@@ -102,7 +131,7 @@ pub fn process_angle(
     }
 
     let ins = params.insertion_depth as f32;
-    let min_convex = params.min_convex_height as f32;
+    let min_convex = params.min_convex_height as f32 - super::DEPTH_TOLERANCE;
     let tolerance = params.linearity_tolerance as f32;
     let mut counts = PairCounts::default();
     ws.pairs.clear();
@@ -133,11 +162,10 @@ pub fn process_angle(
             // The finger spans several rows and touches the object where it sticks out farthest over
             // them: its free space (and the contact used for the width) starts there.
             let e = &Edge { far: outermost, ..*e };
-            if !geom.footprint.is_free(&ws.filtered, w, y, e, ins) {
+            let reach = reach(&ws.vertical, w, y, e, e.z_top + ins + super::DEPTH_TOLERANCE, geom.reach_cap);
+            if !geom.footprint.is_free(reach) {
                 continue;
             }
-            let limit = e.z_top + ins;
-            let reach = reach(ws.scratch.vertical(), w, y, e, limit, geom.footprint.span, geom.reach_cap);
             let c = SideCandidate { edge: *e, linearity, reach: reach as u32 };
             if left {
                 stats.left_candidates += 1;
@@ -164,16 +192,18 @@ pub fn process_angle(
         );
     }
     stats.pairs_formed = counts.formed;
-    stats.pairs_kept = counts.kept;
 
-    let grasps = ws
+    let grasps: Vec<AngleGrasp> = ws
         .pairs
         .iter()
-        .map(|p| {
+        .filter_map(|p| {
             let (i, j) = rot.to_source(0.5 * (p.left + p.right) as f64, p.row as f64);
             let (u, v) = grid.to_original(i, j);
-            AngleGrasp { u, v, position: intrinsics.deproject(u, v, p.z_tip as f64), angle: theta, pair: *p }
+            let grasp =
+                AngleGrasp { u, v, position: intrinsics.deproject(u, v, p.z_tip as f64), angle: theta, pair: *p };
+            original.contains(u, v).then_some(grasp)
         })
         .collect();
+    stats.pairs_kept = grasps.len();
     (grasps, stats)
 }

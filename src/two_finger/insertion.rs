@@ -7,16 +7,16 @@
 //! than the finger tip. Missing readings are not obstacles (they are the sensor's shadows beside
 //! objects, exactly where fingers go); space outside the ROI is.
 //!
-//! Two uses of one min-filtered map:
-//! - the one-finger check at the smallest gap (`g = clearance / 2`), for every edge: one lookup in the
-//!   2-D sliding min of the obstacle map ([`FingerFootprint::is_free`]);
-//! - the pair check at the gap the snapped opening actually leaves: the finger's *reach*, how many
-//!   columns outward from the edge stay free, read from the vertical-only min ([`reach`]); a pair is
-//!   kept when both reaches cover `g + finger_thickness`. The reach is measured once per one-finger
-//!   candidate (bounded by half the widest opening), so it costs nothing per supported width.
+//! Both checks read one map, the minimum over the finger's rows of the obstacle map, column by
+//! column ([`vertical_min`](super::window::vertical_min)), and walk it outward from the edge: the
+//! finger's *reach* is how many columns stay deeper than its tip ([`reach`]).
+//! - the one-finger check at the smallest gap (`g = clearance / 2`), for every edge: the reach covers
+//!   the footprint's `span` columns ([`FingerFootprint::is_free`]);
+//! - the pair check at the gap the snapped opening actually leaves: a pair is kept when both reaches
+//!   cover `g + finger_thickness`. The reach is measured once per one-finger candidate (bounded by
+//!   half the widest opening), so it costs nothing per supported width.
 
 use super::edges::{Edge, Side};
-use super::window::Window;
 
 /// The finger's footprint in samples of the rotated grid, at the smallest gap.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -36,44 +36,23 @@ impl FingerFootprint {
         FingerFootprint { span, half_width }
     }
 
-    /// The min-filter window whose output at column x is the min over columns `x - span + 1 ..= x`
-    /// and rows `y - half_width ..= y + half_width`: the left finger's footprint when x is the edge's
-    /// far column; the right finger's is read at `far + span - 1`.
-    pub fn window(&self) -> Window {
-        Window { left: self.span - 1, right: 0, up: self.half_width, down: self.half_width }
-    }
-
-    /// Whether a finger at `edge` (row `y`) can go down to `z_top + insertion_depth`, from the
-    /// [`min_filter`](super::window::min_filter) of the obstacle map with [`Self::window`].
+    /// Whether a finger whose [`reach`] is `reach` (measured with a cap of at least `span`) fits at the smallest
+    /// gap: its footprint's columns are all free. A footprint that would leave the grid (unknown
+    /// space) is refused, since the reach stops at the grid's border.
     #[inline]
-    pub fn is_free(&self, filtered: &[f32], width: usize, y: usize, edge: &Edge, insertion_depth: f32) -> bool {
-        let far = edge.far as usize;
-        let x = match edge.side {
-            Side::Left if far + 1 >= self.span => far,
-            Side::Right if far + self.span - 1 < width => far + self.span - 1,
-            // The footprint leaves the grid: unknown space, refused.
-            _ => return false,
-        };
-        filtered[y * width + x] > edge.z_top + insertion_depth
+    pub fn is_free(&self, reach: usize) -> bool {
+        reach >= self.span
     }
 }
 
 /// How many consecutive columns, from the edge's far column outward (at most `cap`), have every
 /// reading of the finger's rows deeper than `limit`. `vertical` is the vertical-only min of the
-/// obstacle map over the finger's rows ([`MinScratch::vertical`](super::window::MinScratch::vertical)).
-/// `known_free` columns are already known to be free (the one-finger check) and are skipped.
-pub fn reach(
-    vertical: &[f32],
-    width: usize,
-    y: usize,
-    edge: &Edge,
-    limit: f32,
-    known_free: usize,
-    cap: usize,
-) -> usize {
+/// obstacle map over the finger's rows ([`vertical_min`](super::window::vertical_min), `half_width`
+/// rows up and down). With `cap >= span` it also answers [`FingerFootprint::is_free`].
+pub fn reach(vertical: &[f32], width: usize, y: usize, edge: &Edge, limit: f32, cap: usize) -> usize {
     let row = &vertical[y * width..(y + 1) * width];
     let far = edge.far as usize;
-    let mut n = known_free.min(cap);
+    let mut n = 0;
     while n < cap {
         let x = match edge.side {
             Side::Left => match far.checked_sub(n) {
@@ -92,7 +71,7 @@ pub fn reach(
 
 #[cfg(test)]
 mod tests {
-    use super::super::window::{min_filter, MinScratch};
+    use super::super::window::{vertical_min, MinScratch};
     use super::*;
     use proptest::prelude::*;
 
@@ -136,13 +115,12 @@ mod tests {
             let fp = FingerFootprint { span, half_width };
             let side = if left { Side::Left } else { Side::Right };
             let e = Edge { side, far, near: far, z_top, z_bottom: 0.8 };
-            let mut filtered = vec![0.0; w * h];
-            let mut scratch = MinScratch::default();
-            min_filter(&obstacle, w, h, fp.window(), &mut filtered, &mut scratch);
+            let mut vertical = vec![];
+            vertical_min(&obstacle, w, h, half_width, half_width, &mut vertical, &mut MinScratch::default());
             let ins = 0.015;
-            prop_assert_eq!(fp.is_free(&filtered, w, y, &e, ins), brute_is_free(&obstacle, w, h, y, fp, &e, ins));
+            let r = reach(&vertical, w, y, &e, z_top + ins, 6);
+            prop_assert_eq!(fp.is_free(r), brute_is_free(&obstacle, w, h, y, fp, &e, ins));
             // The reach agrees with growing footprints checked directly.
-            let r = reach(scratch.vertical(), w, y, &e, z_top + ins, 0, 6);
             for n in 1..=6usize {
                 let bigger = FingerFootprint { span: n, half_width };
                 let free = brute_is_free(&obstacle, w, h, y, bigger, &e, ins);

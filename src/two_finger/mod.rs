@@ -7,17 +7,18 @@
 //!    finger thickness and half its width, the edge search distances) and only that ROI is processed.
 //!    The full depth map is used inside it: floor and background are real geometry that fingers
 //!    collide with and that edges end on.
-//! 2. **Working grid** ([`rotate`]). The ROI is min-pooled by the integer factor that makes one sample
-//!    about `working_resolution` metres at the objects' median depth. Nearest reading per block:
-//!    obstacles never vanish. The cost then follows the objects' size in metres, not the sensor's
-//!    pixel count.
-//! 3. **Per direction** `k * angle_step` in [0, 180), in parallel ([`angle`]): rotate the grid
+//! 2. **Working grid** ([`pool`]). The ROI is min-pooled by the (real) factor that makes one sample
+//!    `working_resolution` metres at the objects' median depth (factor 1 when a pixel is already
+//!    coarser). Nearest reading per block: obstacles never vanish. The cost then follows the
+//!    objects' size in metres, not the sensor's pixel count.
+//! 3. **Per direction** `k * angle_step` in [0, 180), in parallel ([`angle`]): rotate the grid ([`rotate`])
 //!    (nearest neighbour: holes and discontinuities stay sharp) so the closing line is +x; horizontal
 //!    depth differences give left-finger edges (far -> near) and right-finger edges (near -> far) with
 //!    their settled top and bottom ([`edges`]); an edge is an insertion candidate when its near side
 //!    is an object, it is at least `min_convex_height` tall, and a finger lowered to
-//!    `z_top + insertion_depth` beside it hits no reading (a sliding-window min makes this one lookup
-//!    per edge, [`window`], [`insertion`]); its contact edge's linearity over the finger width is
+//!    `z_top + insertion_depth` beside it hits no reading (a sliding min over the finger's rows,
+//!    [`window`], leaves a short walk along the row per edge, [`insertion`]); its contact edge's
+//!    linearity over the finger width is
 //!    measured ([`score`]); left and right candidates on one row pair up into grasps ([`pairing`]).
 //! 4. **Priority ordering.** Each candidate's normalised proximity (nearness of its top to the camera
 //!    among the frame's candidates), convex height (1 from twice the insertion depth up) and linearity make
@@ -40,6 +41,7 @@ pub mod insertion;
 pub mod merge;
 pub mod pairing;
 pub mod params;
+pub mod pool;
 pub mod rotate;
 pub mod score;
 pub mod window;
@@ -54,12 +56,18 @@ use crate::depth::{DepthMap, Intrinsics, Mask};
 use crate::error::Result;
 use crate::grasp::{ScoreParts, TwoFingerGrasp};
 use crate::params::Tunable;
-use angle::{process_angle, AngleGrasp, AngleWorkspace, FrameGeometry};
+use angle::{process_angle, AngleGrasp, AngleWorkspace, FrameGeometry, ObjectPixels};
 use edges::EdgeConfig;
 use insertion::FingerFootprint;
 use pairing::PairConfig;
-use rotate::WorkingGrid;
+use pool::WorkingGrid;
 use score::{weighted_score, Normaliser};
+
+/// Slack (metres) on the depth thresholds. Sensors quantise depth (1 mm, 0.1 mm) and thresholds are
+/// round numbers, so a step of exactly the threshold is common; whether it passes must not depend
+/// on how the units were converted (a 1 mm PNG read with an f32 or an f64 scale differ by an ulp,
+/// about 6e-8 m at 0.8 m, and that flipped edges). 1 micrometre is far below any sensor's resolution.
+pub(crate) const DEPTH_TOLERANCE: f32 = 1e-6;
 
 /// What [`detect`] found in one depth map.
 #[derive(Clone, Debug, Default, Serialize)]
@@ -82,8 +90,8 @@ pub struct TwoFingerDetection {
 pub struct WorkingInfo {
     /// ROI in original pixels, `[u0, v0, u1, v1]` (inclusive-exclusive).
     pub roi: [usize; 4],
-    /// Pooling factor: original pixels per working sample along each axis.
-    pub scale: usize,
+    /// Pooling factor: original pixels per working sample along each axis (real, >= 1).
+    pub scale: f64,
     /// Size of one working sample (metres) at the objects' median depth.
     pub metres_per_sample: f64,
     /// Finger footprint at the smallest gap, in samples: columns along the closing line.
@@ -116,14 +124,13 @@ pub fn detect(
 
     // Working resolution and ROI.
     let focal = 0.5 * (intrinsics.fx + intrinsics.fy);
-    let scale = if params.working_resolution > 0.0 {
-        ((params.working_resolution * focal / frame.median) + 1e-9).floor().max(1.0) as usize
-    } else {
-        1
-    };
+    // Pixels per working sample: a real factor, so that the grid is the same number of metres per
+    // sample whatever the sensor (an integer one left 640 x 480 at full resolution, see `pool`).
+    let scale =
+        if params.working_resolution > 0.0 { (params.working_resolution * focal / frame.median).max(1.0) } else { 1.0 };
     let reach_m = params.max_opening / 2.0 + params.finger_thickness;
     let margin_m = reach_m + params.finger_width / 2.0 + params.edge_settle + params.max_hole;
-    let margin = (margin_m * focal / frame.nearest).ceil() as usize + scale;
+    let margin = (margin_m * focal / frame.nearest).ceil() as usize + scale.ceil() as usize;
     let (u0, v0, u1, v1) = frame.bbox;
     let roi = (
         u0.saturating_sub(margin),
@@ -136,7 +143,7 @@ pub fn detect(
     // Sizes in working samples. The finger footprint is taken at the near end of the objects' depths
     // (more samples per metre: a larger, conservative footprint); the pair check at the snapped
     // opening recomputes it at each pair's own depth.
-    let wfocal = focal / scale as f64;
+    let wfocal = focal / scale;
     let at = |metres: f64, z: f64| metres * wfocal / z;
     let footprint =
         FingerFootprint::new(params.finger_width, params.clearance, params.finger_thickness, frame.near / wfocal);
@@ -144,8 +151,8 @@ pub fn detect(
         focal: wfocal,
         footprint,
         edge: EdgeConfig {
-            strong: params.edge_threshold as f32,
-            weak: 0.5 * params.edge_threshold as f32,
+            strong: params.edge_threshold as f32 - DEPTH_TOLERANCE,
+            weak: 0.5 * params.edge_threshold as f32 - DEPTH_TOLERANCE,
             settle: at(params.edge_settle, frame.median).round() as usize,
             max_gap: at(params.max_hole, frame.median).floor() as usize,
         },
@@ -155,12 +162,15 @@ pub fn detect(
     };
 
     // One contiguous run of directions per worker thread, so that each allocates its workspace once.
+    let original = ObjectPixels { depth, objects };
     let angles = params.angles();
     let per_thread = angles.len().div_ceil(rayon::current_num_threads().max(1));
     let results: Vec<(Vec<AngleGrasp>, AngleStats)> = angles
         .par_iter()
         .with_min_len(per_thread)
-        .map_init(AngleWorkspace::default, |ws, &theta| process_angle(theta, &grid, intrinsics, &geom, params, ws))
+        .map_init(AngleWorkspace::default, |ws, &theta| {
+            process_angle(theta, &grid, original, intrinsics, &geom, params, ws)
+        })
         .collect();
     let per_angle: Vec<AngleStats> = results.iter().map(|r| r.1).collect();
     let raw: Vec<AngleGrasp> = results.into_iter().flat_map(|r| r.0).collect();

@@ -88,14 +88,15 @@ pub fn pair_row(
     counts: &mut PairCounts,
 ) {
     let ins = params.insertion_depth as f32;
-    let min_convex = params.min_convex_height as f32;
+    let tol = super::DEPTH_TOLERANCE;
+    let min_convex = params.min_convex_height as f32 - tol;
     for l in lefts {
         let cl = l.edge.contact();
         let start = rights.partition_point(|r| r.edge.contact() <= cl);
         // Running max of the readings between the contacts, from the left top onward.
         let mut scanned = l.edge.near as usize;
         let mut deepest = f32::NEG_INFINITY;
-        let deepest_allowed = l.edge.z_top + ins; // no z_tip of this left candidate exceeds it
+        let deepest_allowed = l.edge.z_top + ins + tol; // no z_tip of this left candidate exceeds it
         for r in &rights[start..] {
             let cr = r.edge.contact();
             if cr - cl > cfg.max_span {
@@ -114,7 +115,7 @@ pub fn pair_row(
             let z_bottom = l.edge.z_bottom.min(r.edge.z_bottom);
             let z_tip = (lt.min(rt) + ins).min(z_bottom);
             let convex_height = z_bottom - z_top;
-            if z_tip <= z_top || convex_height < min_convex || deepest > z_tip {
+            if z_tip <= z_top || convex_height < min_convex || deepest > z_tip + tol {
                 continue;
             }
             let object_width = (cr - cl) as f64 * z_tip as f64 / cfg.focal;

@@ -75,10 +75,11 @@ pub struct TwoFingerParams {
     /// Residual (metres, rms of the contact edge about its fitted line) at which an edge's
     /// straightness drops to 1/2. Default 0.002.
     pub linearity_tolerance: f64,
-    /// Size (metres) of one sample of the working grid at the scene's typical depth. The depth map is
-    /// min-pooled (nearest reading, conservative for collisions) by the largest integer factor whose
-    /// pixels stay within this size, so the cost does not grow with sensor resolution.
-    /// 0 = work at the sensor's resolution. Default 0.002.
+    /// Size (metres) of one sample of the working grid at the scene's typical (median object) depth.
+    /// The depth map is min-pooled (nearest reading, conservative for collisions) by the real factor
+    /// that makes one sample this size, so the cost does not grow with sensor resolution; where one
+    /// pixel is already coarser, the map is used as it is. 0 = work at the sensor's resolution.
+    /// Default 0.002.
     pub working_resolution: f64,
     /// At most this many ranked grasps are returned (after merging). Default 1000.
     pub max_candidates: usize,

@@ -1,85 +1,17 @@
-//! The working grid (the object ROI, min-pooled to a metric resolution) and its rotated copies.
+//! Rotated copies of the working grid ([`WorkingGrid`](super::pool::WorkingGrid)).
 //!
-//! The paper searches every closing direction along image rows: for direction theta the depth map is
-//! rotated so that the closing line becomes the +x axis. Only the region of interest is rotated (the
-//! objects' bounding box plus a margin the fingers can reach), after min-pooling it by an integer
-//! factor so that one sample is about `working_resolution` metres: the work then depends on the size
-//! of the objects in metres, not on the sensor's pixel count. Min-pooling keeps the nearest reading of
-//! each block, which is conservative for collisions (an obstacle never disappears by pooling).
+//! The paper searches every closing direction along image rows: for direction theta the working grid
+//! is rotated so that the closing line becomes the +x axis.
 //!
 //! The rotation samples the working grid by nearest neighbour: no interpolation means a hole (`NaN`)
 //! never bleeds into a valid neighbour, and a depth discontinuity stays a discontinuity (a bilinear
 //! blend would invent points in mid-air between an object's top and the floor).
 //!
-//! Frames: working pixel (i, j) covers original pixels `u0 + i s ..= u0 + i s + s - 1` (same for rows),
-//! so its centre is original `u0 + (i + 0.5) s - 0.5`. Rotated sample (x, y) at angle theta maps to
-//! working `c + (x - c') d + (y - c'') n`, with `d = (cos theta, sin theta)` the closing direction in
-//! the image (+u toward +v) and `n = (-sin theta, cos theta)` perpendicular to it.
+//! Frames: rotated sample (x, y) at angle theta maps to working `c + (x - c') d + (y - c'') n`, with
+//! `d = (cos theta, sin theta)` the closing direction in the image (+u toward +v) and
+//! `n = (-sin theta, cos theta)` perpendicular to it.
 
-use rayon::prelude::*;
-
-use crate::depth::{DepthMap, Mask};
-
-/// The ROI of the depth map, min-pooled by an integer `scale`.
-#[derive(Clone, Debug)]
-pub struct WorkingGrid {
-    /// Pooling factor (original pixels per working pixel along each axis).
-    pub scale: usize,
-    /// Original column of the ROI's first pixel.
-    pub u0: usize,
-    /// Original row of the ROI's first pixel.
-    pub v0: usize,
-    /// Width in working pixels.
-    pub width: usize,
-    /// Height in working pixels.
-    pub height: usize,
-    /// Nearest reading of each block (`NaN` = none).
-    pub depth: Vec<f32>,
-    /// Whether the block's nearest reading is an object pixel.
-    pub object: Vec<bool>,
-}
-
-impl WorkingGrid {
-    /// Pools `depth` inside `roi = (u0, v0, u1, v1)` (inclusive-exclusive, original pixels) by `scale`.
-    /// `objects` = which pixels are objects (`None`: every pixel with a reading).
-    pub fn pool(depth: &DepthMap, objects: Option<&Mask>, roi: (usize, usize, usize, usize), scale: usize) -> Self {
-        let (u0, v0, u1, v1) = roi;
-        let scale = scale.max(1);
-        let width = (u1 - u0).div_ceil(scale);
-        let height = (v1 - v0).div_ceil(scale);
-        let mut grid_depth = vec![f32::NAN; width * height];
-        let mut grid_object = vec![false; width * height];
-        grid_depth.par_chunks_mut(width).zip(grid_object.par_chunks_mut(width)).enumerate().for_each(
-            |(j, (drow, orow))| {
-                for v in v0 + j * scale..(v0 + (j + 1) * scale).min(v1) {
-                    let row = &depth.row(v)[u0..u1];
-                    for (k, &z) in row.iter().enumerate() {
-                        let i = k / scale;
-                        // Keep the nearest reading; an empty block (NaN) takes any reading.
-                        let nearer = drow[i].is_nan() || z < drow[i];
-                        if !z.is_nan() && nearer {
-                            drow[i] = z;
-                            orow[i] = objects.is_none_or(|m| m.at(u0 + k, v));
-                        }
-                    }
-                }
-            },
-        );
-        WorkingGrid { scale, u0, v0, width, height, depth: grid_depth, object: grid_object }
-    }
-
-    /// Original-image pixel coordinates of working coordinates (sub-pixel).
-    pub fn to_original(&self, i: f64, j: f64) -> (f64, f64) {
-        let s = self.scale as f64;
-        (self.u0 as f64 + (i + 0.5) * s - 0.5, self.v0 as f64 + (j + 0.5) * s - 0.5)
-    }
-
-    /// Working coordinates of original-image pixel coordinates (the inverse of [`Self::to_original`]).
-    pub fn from_original(&self, u: f64, v: f64) -> (f64, f64) {
-        let s = self.scale as f64;
-        ((u - self.u0 as f64 + 0.5) / s - 0.5, (v - self.v0 as f64 + 0.5) / s - 0.5)
-    }
-}
+use super::pool::WorkingGrid;
 
 /// The rotation of a `src_width x src_height` grid by `theta`, onto a grid just large enough to hold
 /// all of it plus a one-sample border.
@@ -181,7 +113,7 @@ mod tests {
 
     fn grid(width: usize, height: usize) -> WorkingGrid {
         let depth: Vec<f32> = (0..width * height).map(|i| 1.0 + i as f32).collect();
-        WorkingGrid { scale: 1, u0: 0, v0: 0, width, height, depth, object: vec![true; width * height] }
+        WorkingGrid { scale: 1.0, u0: 0, v0: 0, width, height, depth, object: vec![true; width * height] }
     }
 
     #[test]
@@ -245,25 +177,5 @@ mod tests {
         assert!(d[0].is_nan() && o[0] == 0.0 && !m[0], "corner of a 45-degree rotation is outside");
         let centre = (r.height / 2) * r.width + r.width / 2;
         assert!(d[centre].is_finite());
-    }
-
-    #[test]
-    fn pooling_keeps_the_nearest_reading_and_maps_back_to_block_centres() {
-        let mut data = vec![1.0f32; 6 * 4];
-        data[7] = 0.5; // (1, 1)
-        data[8] = f32::NAN; // (2, 1)
-        let depth = DepthMap::new(6, 4, data).unwrap();
-        let mut objects = Mask::filled(6, 4, false);
-        objects.set(1, 1, true);
-        let g = WorkingGrid::pool(&depth, Some(&objects), (0, 0, 6, 4), 2);
-        assert_eq!((g.width, g.height), (3, 2));
-        assert_eq!(g.depth[0], 0.5);
-        assert!(g.object[0] && !g.object[1]);
-        assert_eq!(g.depth[1], 1.0, "a hole in a block does not poison it");
-        assert_eq!(g.to_original(0.0, 0.0), (0.5, 0.5));
-        assert_eq!(g.from_original(2.5, 0.5), (1.0, 0.0));
-        let roi = WorkingGrid::pool(&depth, None, (1, 1, 6, 4), 2);
-        assert_eq!((roi.width, roi.height), (3, 2));
-        assert_eq!(roi.to_original(2.0, 1.0), (5.5, 3.5));
     }
 }
