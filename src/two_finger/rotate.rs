@@ -71,6 +71,10 @@ impl Rotation {
     /// Fills the rotated copy of `grid` by nearest neighbour: `depth` (`NaN` outside the source or
     /// where it has no reading), `obstacle` (like `depth`, but 0 m, i.e. a sure collision, outside the
     /// source: space the ROI does not cover is never assumed free) and `object`.
+    ///
+    /// Source coordinates walk each row in 32.32 fixed point (the nearest source sample is then a
+    /// shift, not a float `floor`, which is a library call on baseline x86-64), and the run of the
+    /// row that falls inside the source is solved for exactly, so the inner loop has no test.
     pub fn fill(&self, grid: &WorkingGrid, depth: &mut Vec<f32>, obstacle: &mut Vec<f32>, object: &mut Vec<bool>) {
         let n = self.width * self.height;
         depth.clear();
@@ -79,24 +83,66 @@ impl Rotation {
         obstacle.resize(n, 0.0);
         object.clear();
         object.resize(n, false);
-        let (sw, sh) = (self.src_width as f64, self.src_height as f64);
+        let (du, dv) = (fixed(self.cos), fixed(self.sin));
         for y in 0..self.height {
-            // Walk the row incrementally: one step in x moves by (cos, sin) in the source.
-            let (mut u, mut v) = self.to_source(0.0, y as f64);
+            // Nearest sample = floor(coordinate + 0.5): fold the 0.5 into the start.
+            let (u, v) = self.to_source(0.0, y as f64);
+            let (mut fu, mut fv) = (fixed(u + 0.5), fixed(v + 0.5));
+            let (ulo, uhi) = inside_run(fu, du, self.src_width, self.width);
+            let (vlo, vhi) = inside_run(fv, dv, self.src_height, self.width);
+            let (lo, hi) = (ulo.max(vlo), uhi.min(vhi));
+            if lo >= hi {
+                continue;
+            }
+            fu += lo as i64 * du;
+            fv += lo as i64 * dv;
             let row = y * self.width;
-            for x in 0..self.width {
-                let (ru, rv) = ((u + 0.5).floor(), (v + 0.5).floor());
-                if ru >= 0.0 && rv >= 0.0 && ru < sw && rv < sh {
-                    let s = rv as usize * self.src_width + ru as usize;
-                    depth[row + x] = grid.depth[s];
-                    obstacle[row + x] = grid.depth[s];
-                    object[row + x] = grid.object[s];
-                }
-                u += self.cos;
-                v += self.sin;
+            for x in lo..hi {
+                let s = (fv >> FRAC) as usize * self.src_width + (fu >> FRAC) as usize;
+                depth[row + x] = grid.depth[s];
+                obstacle[row + x] = grid.depth[s];
+                object[row + x] = grid.object[s];
+                fu += du;
+                fv += dv;
             }
         }
     }
+}
+
+/// Fractional bits of the fixed-point source coordinates.
+const FRAC: u32 = 32;
+
+/// `x` in 32.32 fixed point (rounded).
+fn fixed(x: f64) -> i64 {
+    (x * (1i64 << FRAC) as f64).round() as i64
+}
+
+/// The steps `x` in `0..count` for which `floor((a + x d) / 2^32)` lies in `0..len`, as a half-open
+/// range (empty when `lo >= hi`). The sequence is linear, so they form one run.
+fn inside_run(a: i64, d: i64, len: usize, count: usize) -> (usize, usize) {
+    let limit = (len as i64) << FRAC; // need 0 <= a + x d < limit
+    let (lo, hi) = if d == 0 {
+        if (0..limit).contains(&a) {
+            (0, count as i64)
+        } else {
+            (0, 0)
+        }
+    } else if d > 0 {
+        // x >= -a / d and x < (limit - a) / d.
+        (div_ceil(-a, d), div_ceil(limit - a, d))
+    } else {
+        // x <= a / -d and x > (a - limit) / -d.
+        (div_floor(a - limit, -d) + 1, div_floor(a, -d) + 1)
+    };
+    (lo.clamp(0, count as i64) as usize, hi.clamp(0, count as i64) as usize)
+}
+
+fn div_floor(a: i64, b: i64) -> i64 {
+    a.div_euclid(b) // b > 0
+}
+
+fn div_ceil(a: i64, b: i64) -> i64 {
+    -(-a).div_euclid(b) // b > 0
 }
 
 fn snap(x: f64) -> f64 {
@@ -177,5 +223,63 @@ mod tests {
         assert!(d[0].is_nan() && o[0] == 0.0 && !m[0], "corner of a 45-degree rotation is outside");
         let centre = (r.height / 2) * r.width + r.width / 2;
         assert!(d[centre].is_finite());
+    }
+
+    #[test]
+    fn inside_run_matches_testing_every_step() {
+        let mut rng = 0x2545_f491_4f6c_dd1du64;
+        let mut next = |m: i64| {
+            rng ^= rng << 13;
+            rng ^= rng >> 7;
+            rng ^= rng << 17;
+            (rng % (2 * m as u64 + 1)) as i64 - m
+        };
+        for _ in 0..20_000 {
+            let (a, d) = (next(40 << FRAC), next(2 << FRAC));
+            let (len, count) = (next(30).unsigned_abs() as usize, next(60).unsigned_abs() as usize);
+            let inside = |x: usize| (0..len as i64).contains(&((a + x as i64 * d) >> FRAC));
+            let (lo, hi) = inside_run(a, d, len, count);
+            for x in 0..count {
+                assert_eq!(inside(x), x >= lo && x < hi, "a {a} d {d} len {len} x {x}: run {lo}..{hi}");
+            }
+        }
+    }
+
+    /// The obviously-correct reference fill: round every rotated sample's source coordinates.
+    fn brute_fill(r: &Rotation, g: &WorkingGrid) -> Vec<f32> {
+        let mut out = vec![f32::NAN; r.width * r.height];
+        for y in 0..r.height {
+            for x in 0..r.width {
+                let (u, v) = r.to_source(x as f64, y as f64);
+                let (u, v) = ((u + 0.5).floor(), (v + 0.5).floor());
+                if u >= 0.0 && v >= 0.0 && u < g.width as f64 && v < g.height as f64 {
+                    out[y * r.width + x] = g.depth[v as usize * g.width + u as usize];
+                }
+            }
+        }
+        out
+    }
+
+    #[test]
+    fn fixed_point_fill_matches_rounding_every_sample_away_from_ties() {
+        let g = grid(37, 23);
+        let (mut d, mut o, mut m) = (vec![], vec![], vec![]);
+        for k in 0..72 {
+            let r = Rotation::new(f64::to_radians(k as f64 * 2.5), g.width, g.height);
+            r.fill(&g, &mut d, &mut o, &mut m);
+            let slow = brute_fill(&r, &g);
+            let mut differ = 0;
+            for (i, (a, b)) in d.iter().zip(&slow).enumerate() {
+                if a.to_bits() != b.to_bits() {
+                    // Only where a coordinate is within rounding of a half-sample tie.
+                    let (u, v) = r.to_source((i % r.width) as f64, (i / r.width) as f64);
+                    let tie = |c: f64| ((c + 0.5) - (c + 0.5).round()).abs() < 1e-6;
+                    assert!(tie(u) || tie(v), "angle {} sample {i}", k as f64 * 2.5);
+                    differ += 1;
+                }
+                assert!(o[i] == 0.0 || o[i].to_bits() == d[i].to_bits(), "obstacle = depth inside, 0 outside");
+            }
+            assert!(differ * 50 <= d.len(), "{differ} of {}", d.len());
+        }
     }
 }
