@@ -267,21 +267,19 @@ impl FrameDepths {
     fn measure(depth: &DepthMap, objects: Option<&Mask>) -> Option<Self> {
         const STRIDE: usize = 4;
         let w = depth.width();
+        // Per row: the first and last object pixel with a reading (scanning in from each end, so an
+        // object row costs little), and the depths of the sampled pixels `(u + v) % STRIDE == 0`.
+        let is_object = |v: usize, u: usize, z: f32| !z.is_nan() && objects.is_none_or(|m| m.data()[v * w + u]);
         let rows: Vec<(usize, usize, Vec<f32>)> = (0..depth.height())
             .into_par_iter()
             .map(|v| {
                 let row = depth.row(v);
-                let (mut lo, mut hi, mut sample) = (usize::MAX, 0, Vec::new());
-                for (u, &z) in row.iter().enumerate() {
-                    if z.is_nan() || !objects.is_none_or(|m| m.at(u, v)) {
-                        continue;
-                    }
-                    lo = lo.min(u);
-                    hi = u + 1;
-                    if (u + v) % STRIDE == 0 {
-                        sample.push(z);
-                    }
-                }
+                let Some(lo) = (0..w).find(|&u| is_object(v, u, row[u])) else {
+                    return (usize::MAX, 0, Vec::new());
+                };
+                let hi = (lo..w).rev().find(|&u| is_object(v, u, row[u])).map_or(lo, |u| u) + 1;
+                let first = lo + (STRIDE - (lo + v) % STRIDE) % STRIDE;
+                let sample = (first..hi).step_by(STRIDE).filter(|&u| is_object(v, u, row[u])).map(|u| row[u]).collect();
                 (lo, hi, sample)
             })
             .collect();
