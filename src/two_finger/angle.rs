@@ -5,7 +5,7 @@
 
 use serde::Serialize;
 
-use super::edges::{row_edges, Edge, EdgeConfig, Side};
+use super::edges::{Edge, EdgeConfig, Side};
 use super::insertion::{reach, FingerFootprint};
 use super::pairing::{pair_row, Pair, PairConfig, PairCounts, SideCandidate};
 use super::params::TwoFingerParams;
@@ -126,8 +126,7 @@ pub fn process_angle(
 
     ws.rows.clear();
     for row in ws.depth.chunks_exact(w) {
-        row_edges(row, &geom.edge, &mut ws.rows.edges);
-        ws.rows.offsets.push(ws.rows.edges.len());
+        ws.rows.push_row(row, &geom.edge);
     }
 
     let ins = params.insertion_depth as f32;

@@ -14,7 +14,7 @@
 //! A side's linearity is the product of the three; a pair's is the geometric mean of its two sides.
 //! The score is the weighted mean of the three normalised metrics (see [`Normaliser`]), in [0, 1].
 
-use super::edges::{Edge, Side};
+use super::edges::{row_edges, Edge, EdgeConfig, Side};
 
 /// Edges of every row of a rotated map, flat, with the offsets of each row's first edge. Within a row
 /// the edges (runs that share at most an end sample) are in increasing x and so in increasing contact.
@@ -22,6 +22,9 @@ use super::edges::{Edge, Side};
 pub struct RowEdges {
     /// All edges, row after row, each row's in increasing x.
     pub edges: Vec<Edge>,
+    /// `contacts[i] = edges[i].contact()`, kept beside them: the linearity search bisects and scans
+    /// these for every candidate and every finger row, and a flat `f32` slice is what makes that cheap.
+    pub contacts: Vec<f32>,
     /// `edges[offsets[y]..offsets[y + 1]]` are row y's edges.
     pub offsets: Vec<usize>,
 }
@@ -30,8 +33,17 @@ impl RowEdges {
     /// Empties the list, keeping the allocation.
     pub fn clear(&mut self) {
         self.edges.clear();
+        self.contacts.clear();
         self.offsets.clear();
         self.offsets.push(0);
+    }
+
+    /// Appends the next row: its edges ([`row_edges`]) and their contacts.
+    pub fn push_row(&mut self, row: &[f32], cfg: &EdgeConfig) {
+        let start = self.edges.len();
+        row_edges(row, cfg, &mut self.edges);
+        self.contacts.extend(self.edges[start..].iter().map(Edge::contact));
+        self.offsets.push(self.edges.len());
     }
 
     /// Number of rows recorded.
@@ -67,16 +79,23 @@ pub fn side_linearity(
     // Running sums for the least-squares line x = a + b t.
     let (mut n, mut st, mut sx, mut stt, mut stx, mut sxx) = (0f32, 0f32, 0f32, 0f32, 0f32, 0f32);
     for r in y0..=y1 {
-        // A row's edges are in increasing contact column: look only near the contact.
-        let row = rows.row(r);
-        let at = row.partition_point(|e| e.contact() < c - search);
-        let best = row[at..]
-            .iter()
-            .take_while(|e| e.contact() <= c + search)
-            .filter(|e| e.side == edge.side)
-            .min_by(|a, b| (a.contact() - c).abs().total_cmp(&(b.contact() - c).abs()));
-        if let Some(e) = best.filter(|e| (e.contact() - c).abs() <= search) {
-            let x = e.contact();
+        // A row's edges are in increasing contact column: look only near the contact. The nearest
+        // same-side one wins; on a tie the first (as `min_by` would).
+        let (start, end) = (rows.offsets[r], rows.offsets[r + 1]);
+        let contacts = &rows.contacts[start..end];
+        let at = contacts.partition_point(|&x| x < c - search);
+        let mut best: Option<(usize, f32)> = None;
+        for (k, &x) in contacts.iter().enumerate().skip(at) {
+            if x > c + search {
+                break;
+            }
+            let d = (x - c).abs();
+            if rows.edges[start + k].side == edge.side && best.is_none_or(|(_, bd)| d < bd) {
+                best = Some((k, d));
+            }
+        }
+        if let Some((k, _)) = best {
+            let (e, x) = (&rows.edges[start + k], contacts[k]);
             outermost = match edge.side {
                 Side::Left => outermost.min(e.far),
                 Side::Right => outermost.max(e.far),
@@ -164,7 +183,9 @@ mod tests {
         r.clear();
         for x in xs {
             if let Some(far) = x {
-                r.edges.push(Edge { side: Side::Left, far: *far, near: far + 1, z_top: 0.76, z_bottom: 0.8 });
+                let e = Edge { side: Side::Left, far: *far, near: far + 1, z_top: 0.76, z_bottom: 0.8 };
+                r.edges.push(e);
+                r.contacts.push(e.contact());
             }
             r.offsets.push(r.edges.len());
         }
