@@ -269,18 +269,24 @@ impl FrameDepths {
         let w = depth.width();
         // Per row: the first and last object pixel with a reading (scanning in from each end, so an
         // object row costs little), and the depths of the sampled pixels `(u + v) % STRIDE == 0`.
-        let is_object = |v: usize, u: usize, z: f32| !z.is_nan() && objects.is_none_or(|m| m.data()[v * w + u]);
         let rows: Vec<(usize, usize, Vec<f32>)> = (0..depth.height())
             .into_par_iter()
             .map(|v| {
                 let row = depth.row(v);
-                let Some(lo) = (0..w).find(|&u| is_object(v, u, row[u])) else {
-                    return (usize::MAX, 0, Vec::new());
+                let mrow = objects.map(|m| &m.data()[v * w..(v + 1) * w]);
+                let is_object = |u: usize| !row[u].is_nan() && mrow.is_none_or(|m| m[u]);
+                let found = match mrow {
+                    // The mask alone rules out most pixels: zip it with the depths, no index checks.
+                    Some(m) => {
+                        let hit = |(&z, &o): (&f32, &bool)| o && !z.is_nan();
+                        row.iter().zip(m).position(hit).zip(row.iter().zip(m).rposition(hit))
+                    }
+                    None => row.iter().position(|z| !z.is_nan()).zip(row.iter().rposition(|z| !z.is_nan())),
                 };
-                let hi = (lo..w).rev().find(|&u| is_object(v, u, row[u])).map_or(lo, |u| u) + 1;
+                let Some((lo, last)) = found else { return (usize::MAX, 0, Vec::new()) };
                 let first = lo + (STRIDE - (lo + v) % STRIDE) % STRIDE;
-                let sample = (first..hi).step_by(STRIDE).filter(|&u| is_object(v, u, row[u])).map(|u| row[u]).collect();
-                (lo, hi, sample)
+                let sample = (first..=last).step_by(STRIDE).filter(|&u| is_object(u)).map(|u| row[u]).collect();
+                (lo, last + 1, sample)
             })
             .collect();
         let (mut u0, mut v0, mut u1, mut v1) = (usize::MAX, usize::MAX, 0, 0);
