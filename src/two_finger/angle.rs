@@ -37,7 +37,8 @@ pub struct FrameGeometry {
 pub struct AngleStats {
     /// The closing direction (degrees, +u toward +v).
     pub angle_deg: f64,
-    /// Far -> near edges found (before any check).
+    /// Far -> near edges found on rows with an object sample (before any check; rows without one
+    /// cannot hold a candidate and are not searched).
     pub left_edges: usize,
     /// Near -> far edges found.
     pub right_edges: usize,
@@ -99,6 +100,7 @@ pub struct AngleWorkspace {
     depth: Vec<f32>,
     obstacle: Vec<f32>,
     object: Vec<bool>,
+    object_rows: Vec<bool>,
     vertical: Vec<f32>,
     scratch: MinScratch,
     rows: RowEdges,
@@ -124,9 +126,18 @@ pub fn process_angle(
     let hw = geom.footprint.half_width;
     vertical_min(&ws.obstacle, w, h, hw, hw, &mut ws.vertical, &mut ws.scratch);
 
+    // Only rows with an object sample can hold a candidate (its near side must be an object), and
+    // only rows within a finger's half width of one are read for linearity: the others get no edges.
+    ws.object_rows.clear();
+    ws.object_rows.extend(ws.object.chunks_exact(w).map(|r| r.contains(&true)));
     ws.rows.clear();
-    for row in ws.depth.chunks_exact(w) {
-        ws.rows.push_row(row, &geom.edge);
+    for (y, row) in ws.depth.chunks_exact(w).enumerate() {
+        let near_object = ws.object_rows[y.saturating_sub(hw)..(y + hw + 1).min(h)].contains(&true);
+        if near_object {
+            ws.rows.push_row(row, &geom.edge);
+        } else {
+            ws.rows.push_empty_row();
+        }
     }
 
     let ins = params.insertion_depth as f32;
@@ -134,7 +145,7 @@ pub fn process_angle(
     let tolerance = params.linearity_tolerance as f32;
     let mut counts = PairCounts::default();
     ws.pairs.clear();
-    for y in 0..h {
+    for y in (0..h).filter(|&y| ws.object_rows[y]) {
         ws.lefts.clear();
         ws.rights.clear();
         for e in ws.rows.row(y) {

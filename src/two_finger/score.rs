@@ -38,6 +38,11 @@ impl RowEdges {
         self.offsets.push(0);
     }
 
+    /// Appends the next row without edges (a row nothing will look at).
+    pub fn push_empty_row(&mut self) {
+        self.offsets.push(self.edges.len());
+    }
+
     /// Appends the next row: its edges ([`row_edges`]) and their contacts.
     pub fn push_row(&mut self, row: &[f32], cfg: &EdgeConfig) {
         let start = self.edges.len();
