@@ -1,85 +1,17 @@
-//! The working grid (the object ROI, min-pooled to a metric resolution) and its rotated copies.
+//! Rotated copies of the working grid ([`WorkingGrid`](super::pool::WorkingGrid)).
 //!
-//! The paper searches every closing direction along image rows: for direction theta the depth map is
-//! rotated so that the closing line becomes the +x axis. Only the region of interest is rotated (the
-//! objects' bounding box plus a margin the fingers can reach), after min-pooling it by an integer
-//! factor so that one sample is about `working_resolution` metres: the work then depends on the size
-//! of the objects in metres, not on the sensor's pixel count. Min-pooling keeps the nearest reading of
-//! each block, which is conservative for collisions (an obstacle never disappears by pooling).
+//! The paper searches every closing direction along image rows: for direction theta the working grid
+//! is rotated so that the closing line becomes the +x axis.
 //!
 //! The rotation samples the working grid by nearest neighbour: no interpolation means a hole (`NaN`)
 //! never bleeds into a valid neighbour, and a depth discontinuity stays a discontinuity (a bilinear
 //! blend would invent points in mid-air between an object's top and the floor).
 //!
-//! Frames: working pixel (i, j) covers original pixels `u0 + i s ..= u0 + i s + s - 1` (same for rows),
-//! so its centre is original `u0 + (i + 0.5) s - 0.5`. Rotated sample (x, y) at angle theta maps to
-//! working `c + (x - c') d + (y - c'') n`, with `d = (cos theta, sin theta)` the closing direction in
-//! the image (+u toward +v) and `n = (-sin theta, cos theta)` perpendicular to it.
+//! Frames: rotated sample (x, y) at angle theta maps to working `c + (x - c') d + (y - c'') n`, with
+//! `d = (cos theta, sin theta)` the closing direction in the image (+u toward +v) and
+//! `n = (-sin theta, cos theta)` perpendicular to it.
 
-use rayon::prelude::*;
-
-use crate::depth::{DepthMap, Mask};
-
-/// The ROI of the depth map, min-pooled by an integer `scale`.
-#[derive(Clone, Debug)]
-pub struct WorkingGrid {
-    /// Pooling factor (original pixels per working pixel along each axis).
-    pub scale: usize,
-    /// Original column of the ROI's first pixel.
-    pub u0: usize,
-    /// Original row of the ROI's first pixel.
-    pub v0: usize,
-    /// Width in working pixels.
-    pub width: usize,
-    /// Height in working pixels.
-    pub height: usize,
-    /// Nearest reading of each block (`NaN` = none).
-    pub depth: Vec<f32>,
-    /// Whether the block's nearest reading is an object pixel.
-    pub object: Vec<bool>,
-}
-
-impl WorkingGrid {
-    /// Pools `depth` inside `roi = (u0, v0, u1, v1)` (inclusive-exclusive, original pixels) by `scale`.
-    /// `objects` = which pixels are objects (`None`: every pixel with a reading).
-    pub fn pool(depth: &DepthMap, objects: Option<&Mask>, roi: (usize, usize, usize, usize), scale: usize) -> Self {
-        let (u0, v0, u1, v1) = roi;
-        let scale = scale.max(1);
-        let width = (u1 - u0).div_ceil(scale);
-        let height = (v1 - v0).div_ceil(scale);
-        let mut grid_depth = vec![f32::NAN; width * height];
-        let mut grid_object = vec![false; width * height];
-        grid_depth.par_chunks_mut(width).zip(grid_object.par_chunks_mut(width)).enumerate().for_each(
-            |(j, (drow, orow))| {
-                for v in v0 + j * scale..(v0 + (j + 1) * scale).min(v1) {
-                    let row = &depth.row(v)[u0..u1];
-                    for (k, &z) in row.iter().enumerate() {
-                        let i = k / scale;
-                        // Keep the nearest reading; an empty block (NaN) takes any reading.
-                        let nearer = drow[i].is_nan() || z < drow[i];
-                        if !z.is_nan() && nearer {
-                            drow[i] = z;
-                            orow[i] = objects.is_none_or(|m| m.at(u0 + k, v));
-                        }
-                    }
-                }
-            },
-        );
-        WorkingGrid { scale, u0, v0, width, height, depth: grid_depth, object: grid_object }
-    }
-
-    /// Original-image pixel coordinates of working coordinates (sub-pixel).
-    pub fn to_original(&self, i: f64, j: f64) -> (f64, f64) {
-        let s = self.scale as f64;
-        (self.u0 as f64 + (i + 0.5) * s - 0.5, self.v0 as f64 + (j + 0.5) * s - 0.5)
-    }
-
-    /// Working coordinates of original-image pixel coordinates (the inverse of [`Self::to_original`]).
-    pub fn from_original(&self, u: f64, v: f64) -> (f64, f64) {
-        let s = self.scale as f64;
-        ((u - self.u0 as f64 + 0.5) / s - 0.5, (v - self.v0 as f64 + 0.5) / s - 0.5)
-    }
-}
+use super::pool::WorkingGrid;
 
 /// The rotation of a `src_width x src_height` grid by `theta`, onto a grid just large enough to hold
 /// all of it plus a one-sample border.
@@ -139,6 +71,10 @@ impl Rotation {
     /// Fills the rotated copy of `grid` by nearest neighbour: `depth` (`NaN` outside the source or
     /// where it has no reading), `obstacle` (like `depth`, but 0 m, i.e. a sure collision, outside the
     /// source: space the ROI does not cover is never assumed free) and `object`.
+    ///
+    /// Source coordinates walk each row in 32.32 fixed point (the nearest source sample is then a
+    /// shift, not a float `floor`, which is a library call on baseline x86-64), and the run of the
+    /// row that falls inside the source is solved for exactly, so the inner loop has no test.
     pub fn fill(&self, grid: &WorkingGrid, depth: &mut Vec<f32>, obstacle: &mut Vec<f32>, object: &mut Vec<bool>) {
         let n = self.width * self.height;
         depth.clear();
@@ -147,24 +83,66 @@ impl Rotation {
         obstacle.resize(n, 0.0);
         object.clear();
         object.resize(n, false);
-        let (sw, sh) = (self.src_width as f64, self.src_height as f64);
+        let (du, dv) = (fixed(self.cos), fixed(self.sin));
         for y in 0..self.height {
-            // Walk the row incrementally: one step in x moves by (cos, sin) in the source.
-            let (mut u, mut v) = self.to_source(0.0, y as f64);
+            // Nearest sample = floor(coordinate + 0.5): fold the 0.5 into the start.
+            let (u, v) = self.to_source(0.0, y as f64);
+            let (mut fu, mut fv) = (fixed(u + 0.5), fixed(v + 0.5));
+            let (ulo, uhi) = inside_run(fu, du, self.src_width, self.width);
+            let (vlo, vhi) = inside_run(fv, dv, self.src_height, self.width);
+            let (lo, hi) = (ulo.max(vlo), uhi.min(vhi));
+            if lo >= hi {
+                continue;
+            }
+            fu += lo as i64 * du;
+            fv += lo as i64 * dv;
             let row = y * self.width;
-            for x in 0..self.width {
-                let (ru, rv) = ((u + 0.5).floor(), (v + 0.5).floor());
-                if ru >= 0.0 && rv >= 0.0 && ru < sw && rv < sh {
-                    let s = rv as usize * self.src_width + ru as usize;
-                    depth[row + x] = grid.depth[s];
-                    obstacle[row + x] = grid.depth[s];
-                    object[row + x] = grid.object[s];
-                }
-                u += self.cos;
-                v += self.sin;
+            for x in lo..hi {
+                let s = (fv >> FRAC) as usize * self.src_width + (fu >> FRAC) as usize;
+                depth[row + x] = grid.depth[s];
+                obstacle[row + x] = grid.depth[s];
+                object[row + x] = grid.object[s];
+                fu += du;
+                fv += dv;
             }
         }
     }
+}
+
+/// Fractional bits of the fixed-point source coordinates.
+const FRAC: u32 = 32;
+
+/// `x` in 32.32 fixed point (rounded).
+fn fixed(x: f64) -> i64 {
+    (x * (1i64 << FRAC) as f64).round() as i64
+}
+
+/// The steps `x` in `0..count` for which `floor((a + x d) / 2^32)` lies in `0..len`, as a half-open
+/// range (empty when `lo >= hi`). The sequence is linear, so they form one run.
+fn inside_run(a: i64, d: i64, len: usize, count: usize) -> (usize, usize) {
+    let limit = (len as i64) << FRAC; // need 0 <= a + x d < limit
+    let (lo, hi) = if d == 0 {
+        if (0..limit).contains(&a) {
+            (0, count as i64)
+        } else {
+            (0, 0)
+        }
+    } else if d > 0 {
+        // x >= -a / d and x < (limit - a) / d.
+        (div_ceil(-a, d), div_ceil(limit - a, d))
+    } else {
+        // x <= a / -d and x > (a - limit) / -d.
+        (div_floor(a - limit, -d) + 1, div_floor(a, -d) + 1)
+    };
+    (lo.clamp(0, count as i64) as usize, hi.clamp(0, count as i64) as usize)
+}
+
+fn div_floor(a: i64, b: i64) -> i64 {
+    a.div_euclid(b) // b > 0
+}
+
+fn div_ceil(a: i64, b: i64) -> i64 {
+    -(-a).div_euclid(b) // b > 0
 }
 
 fn snap(x: f64) -> f64 {
@@ -181,7 +159,7 @@ mod tests {
 
     fn grid(width: usize, height: usize) -> WorkingGrid {
         let depth: Vec<f32> = (0..width * height).map(|i| 1.0 + i as f32).collect();
-        WorkingGrid { scale: 1, u0: 0, v0: 0, width, height, depth, object: vec![true; width * height] }
+        WorkingGrid { scale: 1.0, u0: 0, v0: 0, width, height, depth, object: vec![true; width * height] }
     }
 
     #[test]
@@ -248,22 +226,60 @@ mod tests {
     }
 
     #[test]
-    fn pooling_keeps_the_nearest_reading_and_maps_back_to_block_centres() {
-        let mut data = vec![1.0f32; 6 * 4];
-        data[7] = 0.5; // (1, 1)
-        data[8] = f32::NAN; // (2, 1)
-        let depth = DepthMap::new(6, 4, data).unwrap();
-        let mut objects = Mask::filled(6, 4, false);
-        objects.set(1, 1, true);
-        let g = WorkingGrid::pool(&depth, Some(&objects), (0, 0, 6, 4), 2);
-        assert_eq!((g.width, g.height), (3, 2));
-        assert_eq!(g.depth[0], 0.5);
-        assert!(g.object[0] && !g.object[1]);
-        assert_eq!(g.depth[1], 1.0, "a hole in a block does not poison it");
-        assert_eq!(g.to_original(0.0, 0.0), (0.5, 0.5));
-        assert_eq!(g.from_original(2.5, 0.5), (1.0, 0.0));
-        let roi = WorkingGrid::pool(&depth, None, (1, 1, 6, 4), 2);
-        assert_eq!((roi.width, roi.height), (3, 2));
-        assert_eq!(roi.to_original(2.0, 1.0), (5.5, 3.5));
+    fn inside_run_matches_testing_every_step() {
+        let mut rng = 0x2545_f491_4f6c_dd1du64;
+        let mut next = |m: i64| {
+            rng ^= rng << 13;
+            rng ^= rng >> 7;
+            rng ^= rng << 17;
+            (rng % (2 * m as u64 + 1)) as i64 - m
+        };
+        for _ in 0..20_000 {
+            let (a, d) = (next(40 << FRAC), next(2 << FRAC));
+            let (len, count) = (next(30).unsigned_abs() as usize, next(60).unsigned_abs() as usize);
+            let inside = |x: usize| (0..len as i64).contains(&((a + x as i64 * d) >> FRAC));
+            let (lo, hi) = inside_run(a, d, len, count);
+            for x in 0..count {
+                assert_eq!(inside(x), x >= lo && x < hi, "a {a} d {d} len {len} x {x}: run {lo}..{hi}");
+            }
+        }
+    }
+
+    /// The obviously-correct reference fill: round every rotated sample's source coordinates.
+    fn brute_fill(r: &Rotation, g: &WorkingGrid) -> Vec<f32> {
+        let mut out = vec![f32::NAN; r.width * r.height];
+        for y in 0..r.height {
+            for x in 0..r.width {
+                let (u, v) = r.to_source(x as f64, y as f64);
+                let (u, v) = ((u + 0.5).floor(), (v + 0.5).floor());
+                if u >= 0.0 && v >= 0.0 && u < g.width as f64 && v < g.height as f64 {
+                    out[y * r.width + x] = g.depth[v as usize * g.width + u as usize];
+                }
+            }
+        }
+        out
+    }
+
+    #[test]
+    fn fixed_point_fill_matches_rounding_every_sample_away_from_ties() {
+        let g = grid(37, 23);
+        let (mut d, mut o, mut m) = (vec![], vec![], vec![]);
+        for k in 0..72 {
+            let r = Rotation::new(f64::to_radians(k as f64 * 2.5), g.width, g.height);
+            r.fill(&g, &mut d, &mut o, &mut m);
+            let slow = brute_fill(&r, &g);
+            let mut differ = 0;
+            for (i, (a, b)) in d.iter().zip(&slow).enumerate() {
+                if a.to_bits() != b.to_bits() {
+                    // Only where a coordinate is within rounding of a half-sample tie.
+                    let (u, v) = r.to_source((i % r.width) as f64, (i / r.width) as f64);
+                    let tie = |c: f64| ((c + 0.5) - (c + 0.5).round()).abs() < 1e-6;
+                    assert!(tie(u) || tie(v), "angle {} sample {i}", k as f64 * 2.5);
+                    differ += 1;
+                }
+                assert!(o[i] == 0.0 || o[i].to_bits() == d[i].to_bits(), "obstacle = depth inside, 0 outside");
+            }
+            assert!(differ * 50 <= d.len(), "{differ} of {}", d.len());
+        }
     }
 }
