@@ -5,4 +5,10 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 cargo build --release --locked --quiet
+# A rerun starts afresh: the previous demo's run folders (generated, git-ignored) would otherwise stop
+# `tune`, which refuses to overwrite a journal it was not asked to --resume.
+for run in reports/*-two-finger reports/*-suction; do
+    if [ -f "$run/journal.jsonl" ]; then rm -rf "$run"; fi
+done
+rm -f reports/summary.csv
 exec ./target/release/grasptune tune --object all --scenes 32 --trials 24 --jobs 2 --seed 0 --out reports "$@"
