@@ -1,6 +1,7 @@
 //! `grasptune tune`: search the estimator's parameters against simulated grasp outcomes (or a
 //! dataset), per object type; export the tuned config, trials.csv, summary.csv and plots.
 
+use std::ops::ControlFlow;
 use std::path::PathBuf;
 use std::sync::{Arc, Mutex};
 
@@ -124,7 +125,7 @@ pub fn run(args: TuneArgs) -> Result<()> {
                         let b = slot.get_or_insert_with(|| bar(total as u64, &format!("{label}: scenes")));
                         b.set_position(done as u64);
                     }
-                    TuneProgress::Trials { done, total } => {
+                    TuneProgress::Trials { done, total, .. } => {
                         if slot
                             .as_ref()
                             .is_some_and(|b| b.length() != Some(total as u64) || !b.message().contains("trials"))
@@ -140,6 +141,7 @@ pub fn run(args: TuneArgs) -> Result<()> {
                         }
                     }
                 }
+                ControlFlow::Continue(())
             })
         };
         let summary = run_tune(&opts, progress)?;

@@ -6,11 +6,13 @@
 //! is made on scenes it was not tuned on), and *test* scenes used only to report. Every report gives
 //! the default's and the tuned config's scores on the tuning and the test scenes.
 
+use std::ops::ControlFlow;
 use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicBool, Ordering};
 
 use grasptune_tuner::{
-    param_importance, sampler_by_name, split_scenes, Budget, CsvObserver, Direction, FinishedTrial, Params,
-    ProgressObserver, RacingConfig, SceneObjective, Study, TrialState,
+    param_importance, sampler_by_name, split_scenes, Budget, CsvObserver, Direction, FinishedTrial, Observer, Params,
+    RacingConfig, SceneObjective, Study, StudyView, TrialState, TunerError,
 };
 use serde::Serialize;
 
@@ -120,15 +122,46 @@ pub enum TuneProgress {
     Trials {
         /// Trials finished so far (resumed ones included).
         done: usize,
-        /// Trials to run.
+        /// Trials to run (the run may end sooner when a scene-evaluation cap is reached).
         total: usize,
+        /// The best complete trial's score on the tuning scenes so far (`None` before the first).
+        best: Option<f64>,
     },
     /// Final evaluations on the held-out scenes.
     Reporting,
 }
 
 /// A progress callback, shared with the tuner's observer (hence `Arc` and `'static`).
-pub type ProgressFn = std::sync::Arc<dyn Fn(TuneProgress) + Send + Sync>;
+///
+/// Returning `ControlFlow::Break(())` stops the run: right after the scenes are built (scene
+/// events may come from worker threads), after the trial just finished (it is journaled, so
+/// `resume` continues from there), or before the final report; [`run_tune`] then returns
+/// [`Error::Usage`] saying so.
+pub type ProgressFn = std::sync::Arc<dyn Fn(TuneProgress) -> ControlFlow<()> + Send + Sync>;
+
+/// The message of a run stopped by its progress callback.
+fn stopped(out: &Path) -> Error {
+    Error::Usage(format!(
+        "tuning stopped by the progress callback; the trials finished so far are journaled in {} (resume to continue)",
+        out.display()
+    ))
+}
+
+/// Forwards every finished trial to the progress callback; a `Break` stops the study.
+struct CallbackObserver {
+    progress: ProgressFn,
+    total: usize,
+}
+
+impl Observer for CallbackObserver {
+    fn on_trial(&mut self, view: &StudyView<'_>, _: &FinishedTrial) -> grasptune_tuner::Result<()> {
+        let best = view.best.and_then(FinishedTrial::value);
+        match (self.progress)(TuneProgress::Trials { done: view.trials.len(), total: self.total, best }) {
+            ControlFlow::Continue(()) => Ok(()),
+            ControlFlow::Break(()) => Err(TunerError::Stopped { by: "the progress callback".into() }),
+        }
+    }
+}
 
 /// The estimator-specific part of a run, so that the rest is written once for both hands.
 trait HandOps: Tunable + Send + Sync + 'static {
@@ -204,7 +237,15 @@ pub fn run_tune(opts: &TuneOptions, progress: ProgressFn) -> Result<TuneSummary>
         SceneSource::Synthetic { scenes, .. } => *scenes,
         SceneSource::Dataset(_) => 0,
     };
-    let set = build_scenes(&opts.source, &opts.eval, &|done| progress(TuneProgress::Scenes { done, total }))?;
+    let stop = AtomicBool::new(false);
+    let set = build_scenes(&opts.source, &opts.eval, &|done| {
+        if progress(TuneProgress::Scenes { done, total }).is_break() {
+            stop.store(true, Ordering::Relaxed);
+        }
+    })?;
+    if stop.load(Ordering::Relaxed) {
+        return Err(stopped(&opts.out));
+    }
     match opts.hand.unwrap_or(set.hand) {
         Hand::TwoFinger => run_hand::<TwoFingerParams>(opts, &set, &journal, progress),
         Hand::Suction => run_hand::<SuctionParams>(opts, &set, &journal, progress),
@@ -270,12 +311,7 @@ fn run_hand<P: HandOps>(
         .with_seed(opts.seed)
         .with_sampler(sampler)
         .with_observer(Box::new(CsvObserver::new(&trials_csv)))
-        .with_observer(Box::new(ProgressObserver::new({
-            let progress = progress.clone();
-            move |view: &grasptune_tuner::StudyView<'_>, _: &FinishedTrial| {
-                progress(TuneProgress::Trials { done: view.trials.len(), total })
-            }
-        })));
+        .with_observer(Box::new(CallbackObserver { progress: progress.clone(), total }));
     study = if opts.resume { study.resume_journal(journal) } else { study.with_journal(journal) }.map_err(tuner_err)?;
 
     let base = P::default();
@@ -286,8 +322,13 @@ fn run_hand<P: HandOps>(
     if let Some(n) = opts.max_scene_evals {
         budget = budget.with_max_scene_evals(n);
     }
-    study.optimize_racing(&objective, &tune_idx, &racing, budget, opts.jobs).map_err(tuner_err)?;
-    progress(TuneProgress::Reporting);
+    match study.optimize_racing(&objective, &tune_idx, &racing, budget, opts.jobs) {
+        Err(TunerError::Stopped { .. }) => return Err(stopped(&opts.out)),
+        r => r.map_err(tuner_err)?,
+    }
+    if progress(TuneProgress::Reporting).is_break() {
+        return Err(stopped(&opts.out));
+    }
 
     // Choose the exported config on the selection scenes among the best complete trials and the default.
     let select = subset(&set.scenes, &select_idx);

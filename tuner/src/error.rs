@@ -92,6 +92,13 @@ pub enum TunerError {
         /// Why it is rejected.
         reason: String,
     },
+    /// An observer asked the study to stop (a user's progress callback, an interrupt); the
+    /// trials told so far are kept (and journaled), so a resume continues from there.
+    #[error("stopped by {by}")]
+    Stopped {
+        /// Who asked.
+        by: String,
+    },
     /// `tell` was called with an id that is not pending.
     #[error("trial {id} is not pending (never asked, or already told)")]
     NotPending {
