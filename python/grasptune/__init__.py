@@ -15,6 +15,7 @@ import numpy as np
 
 from . import _grasptune
 from ._grasptune import (
+    SAMPLERS,
     Dataset,
     Evaluator,
     GrasptuneError,
@@ -28,6 +29,7 @@ from ._grasptune import (
 )
 
 __all__ = [
+    "SAMPLERS",
     "Dataset",
     "Evaluator",
     "GrasptuneError",
@@ -93,8 +95,10 @@ def detect_two_finger(depth, intrinsics, config=None, mask=None, *, as_array: bo
 
     ``depth``: 2-D float32/float64 array in metres; ``intrinsics``: dict or object with fx, fy, cx, cy
     (and optionally width, height); ``config``: TOML path or None; ``mask``: 2-D array, nonzero = objects.
-    Keywords ``roi``, ``min_depth``, ``max_depth``, ``top`` restrict the workspace / output; any other
-    keyword sets that key of the ``[two_finger]`` table. ``as_array=True`` returns a structured array.
+    The workspace keywords of ``grasptune detect``: ``roi``, ``min_depth``, ``max_depth``,
+    ``background`` (empty-bin depth array) with ``background_threshold``, ``remove_floor`` (with
+    ``floor_seed``); ``top`` keeps the N best. Any other keyword sets that key of the ``[two_finger]``
+    table. ``as_array=True`` returns a structured array.
     """
     grasps = _grasptune.detect_two_finger(depth, intrinsics, config, mask, **kwargs)
     return grasps_to_structured(grasps, "two-finger") if as_array else grasps

@@ -1,13 +1,19 @@
 """Type stubs of the grasptune Python API (see README.md)."""
 
 from os import PathLike
-from typing import Any, Dict, List, Mapping, Optional, Protocol, Sequence, Tuple, TypedDict, Union
+from typing import Any, Callable, Dict, List, Mapping, Optional, Protocol, Sequence, Tuple, TypedDict, Union
 
 import numpy as np
 import numpy.typing as npt
 
 _Path = Union[str, PathLike[str]]
 __version__: str
+SAMPLERS: List[str]
+"""The built-in tuner's sampler names ("default" first), for ``tune`` / ``Evaluator.tune``."""
+
+ProgressCallback = Callable[[int, Optional[int], Optional[float]], Any]
+"""``progress(done, total, best)``: trials finished (never decreasing), the trial budget (None when
+only scene evaluations are limited), the best complete trial's tuning score so far (None before)."""
 
 class GrasptuneError(ValueError):
     """An error reported by the library (bad file, bad parameter, size mismatch ...)."""
@@ -41,14 +47,23 @@ def detect_two_finger(
     mask: Optional[npt.ArrayLike] = None,
     *,
     as_array: bool = False,
-    roi: Optional[Tuple[int, int, int, int]] = None,
+    roi: Optional[Sequence[int]] = None,
     min_depth: Optional[float] = None,
     max_depth: Optional[float] = None,
+    background: Optional[npt.ArrayLike] = None,
+    background_threshold: Optional[float] = None,
+    remove_floor: Optional[float] = None,
+    floor_seed: int = 0,
     top: Optional[int] = None,
     **overrides: Any,
 ) -> Any:
     """Two-finger grasps, best first: list of dicts (rank, u, v, position, score, angle, opening_width,
-    convex_height, linearity, ...), or a structured array with ``as_array=True``."""
+    convex_height, linearity, ...), or a structured array with ``as_array=True``.
+
+    Workspace (as ``grasptune detect``): ``mask`` (2-D, nonzero = may hold objects), ``roi`` (u0, v0,
+    u1, v1; end exclusive), ``min_depth`` / ``max_depth`` (m), ``background`` (empty-bin depth map, m)
+    with ``background_threshold`` (m, default 0.02), ``remove_floor`` (RANSAC floor plane threshold, m;
+    seeded by ``floor_seed``). Bad values raise ValueError / TypeError naming the keyword."""
 
 def detect_suction(
     depth: npt.ArrayLike,
@@ -57,9 +72,13 @@ def detect_suction(
     mask: Optional[npt.ArrayLike] = None,
     *,
     as_array: bool = False,
-    roi: Optional[Tuple[int, int, int, int]] = None,
+    roi: Optional[Sequence[int]] = None,
     min_depth: Optional[float] = None,
     max_depth: Optional[float] = None,
+    background: Optional[npt.ArrayLike] = None,
+    background_threshold: Optional[float] = None,
+    remove_floor: Optional[float] = None,
+    floor_seed: int = 0,
     top: Optional[int] = None,
     **overrides: Any,
 ) -> Any:
@@ -110,6 +129,22 @@ class Evaluator:
     def evaluate_scene(
         self, index: int, params: Optional[Dict[str, Any]] = None, config: Optional[_Path] = None
     ) -> Dict[str, Any]: ...
+    def tune(
+        self,
+        sampler: str = "default",
+        *,
+        max_scene_evals: Optional[int] = None,
+        trials: Optional[int] = None,
+        scenes: Optional[List[int]] = None,
+        seed: int = 0,
+        racing: bool = True,
+        jobs: int = 1,
+        progress: Optional[ProgressCallback] = None,
+    ) -> Dict[str, Any]:
+        """The built-in tuner's study (sampler + racing) on these scenes, no files: {sampler, seed,
+        racing, scene_evals, best: {id, value, params} | None, trials: [{id, state, value,
+        scenes_evaluated, scene_evals (cumulative), seconds, params}]}. Budget: max_scene_evals
+        and/or trials."""
 
 def evaluate(
     source: str,
@@ -143,4 +178,8 @@ def tune(
     test_fraction: float = 0.25,
     max_scene_evals: Optional[int] = None,
     max_ms_per_frame: Optional[float] = None,
-) -> Dict[str, Any]: ...
+    progress: Optional[ProgressCallback] = None,
+) -> Dict[str, Any]:
+    """The built-in tuner as ``grasptune tune``; returns the summary. ``progress(done, total, best)``
+    is called after every trial (GIL held); its exception, or Ctrl-C, stops the run and propagates
+    (finished trials stay journaled: ``resume=True`` continues)."""

@@ -13,18 +13,24 @@
 //!
 //! Every heavy call releases the GIL (`py.detach`), so Python threads can detect in parallel.
 
+use std::ops::ControlFlow;
 use std::path::PathBuf;
-use std::sync::Arc;
+use std::sync::{Arc, Mutex};
 
 use grasptune::config::Config;
 use grasptune::dataset::{self, Dataset};
-use grasptune::depth::{read_depth, DepthMap, Intrinsics, Mask, ReadOptions, Workspace};
+use grasptune::depth::{read_depth, DepthMap, FloorRemoval, Intrinsics, Mask, ReadOptions, Workspace};
 use grasptune::objective::{evaluate, evaluate_scene, EvalOptions, EvalScene, HandParams, Objective};
 use grasptune::params::{ParamKind, Tunable};
 use grasptune::sim::{Hand, ObjectKind};
 use grasptune::suction::SuctionParams;
-use grasptune::tuning::{build_scenes, run_tune, SceneSource, TuneOptions};
+use grasptune::tuning::space::{apply, search_space as tuner_space};
+use grasptune::tuning::{build_scenes, run_tune, ProgressFn, SceneSource, TuneOptions, TuneProgress};
 use grasptune::two_finger::TwoFingerParams;
+use grasptune_tuner::{
+    sampler_by_name, Budget, Direction, FinishedTrial, Observer, ParamValue as TunerValue, Params, RacingConfig,
+    SceneObjective, Study, StudyView, TrialState, TunerError,
+};
 use numpy::{PyArray1, PyArrayLike2, PyArrayMethods, PyReadonlyArray2};
 use pyo3::exceptions::{PyIndexError, PyTypeError, PyValueError};
 use pyo3::prelude::*;
@@ -192,20 +198,25 @@ fn hand_params(hand: Hand, config: Option<PathBuf>, overrides: Option<&Bound<'_,
 /// A 2-D float array (any float dtype, any strides) as a DepthMap. Integer arrays are refused: they
 /// hold sensor units, and silently reading millimetres as metres would be a 1000x error.
 fn depth_from_py(depth: &Bound<'_, PyAny>) -> PyResult<DepthMap> {
+    depth_arg(depth, "depth")
+}
+
+/// [`depth_from_py`] for the argument `name` (named in the errors).
+fn depth_arg(depth: &Bound<'_, PyAny>, name: &str) -> PyResult<DepthMap> {
     let py = depth.py();
     let arr = py.import("numpy")?.call_method1("asarray", (depth,))?;
-    let ndim: usize = arr.getattr("ndim")?.extract()?;
-    if ndim != 2 {
-        let shape = arr.getattr("shape")?.repr()?;
-        return Err(PyValueError::new_err(format!("depth must be a 2-D array (height, width), got shape {shape}")));
-    }
     let kind: String = arr.getattr("dtype")?.getattr("kind")?.extract()?;
     if kind != "f" {
         let dtype = arr.getattr("dtype")?.str()?;
         return Err(PyTypeError::new_err(format!(
-            "depth must be a float array in metres (float32 or float64), got dtype {dtype}; \
-             convert sensor units first, e.g. depth.astype(np.float32) * 0.001 for millimetres"
+            "{name} must be a float array in metres (float32 or float64), got dtype {dtype}; \
+             convert sensor units first, e.g. {name}.astype(np.float32) * 0.001 for millimetres"
         )));
+    }
+    let ndim: usize = arr.getattr("ndim")?.extract()?;
+    if ndim != 2 {
+        let shape = arr.getattr("shape")?.repr()?;
+        return Err(PyValueError::new_err(format!("{name} must be a 2-D array (height, width), got shape {shape}")));
     }
     let a: PyArrayLike2<'_, f32, numpy::AllowTypeChange> = arr.extract()?;
     let view = a.as_array();
@@ -221,6 +232,11 @@ fn mask_from_py(mask: &Bound<'_, PyAny>, w: usize, h: usize) -> PyResult<Mask> {
     let kw = PyDict::new(py);
     kw.set_item("dtype", np.getattr("bool_")?)?;
     let arr = np.call_method("asarray", (mask,), Some(&kw))?;
+    let ndim: usize = arr.getattr("ndim")?.extract()?;
+    if ndim != 2 {
+        let shape = arr.getattr("shape")?.repr()?;
+        return Err(PyValueError::new_err(format!("mask must be a 2-D array (height, width), got shape {shape}")));
+    }
     let a: PyReadonlyArray2<'_, bool> = arr.extract()?;
     let (mh, mw) = a.as_array().dim();
     if (mw, mh) != (w, h) {
@@ -309,20 +325,121 @@ struct Frame {
     workspace: Workspace,
 }
 
+/// The workspace keywords of `detect_*`, as Python gave them (checked by [`WorkspaceArgs::build`]).
+struct WorkspaceArgs<'a, 'py> {
+    mask: Option<&'a Bound<'py, PyAny>>,
+    roi: Option<&'a Bound<'py, PyAny>>,
+    min_depth: Option<f64>,
+    max_depth: Option<f64>,
+    background: Option<&'a Bound<'py, PyAny>>,
+    background_threshold: Option<f64>,
+    remove_floor: Option<f64>,
+    floor_seed: u64,
+}
+
+/// `roi` as (u0, v0, u1, v1): four non-negative integers, u0 < u1 <= width, v0 < v1 <= height.
+fn roi_from_py(roi: &Bound<'_, PyAny>, w: usize, h: usize) -> PyResult<[usize; 4]> {
+    let bad_type = || PyTypeError::new_err(format!("roi: expected (u0, v0, u1, v1), four integers, got {}", roi));
+    if roi.is_instance_of::<PyString>() {
+        return Err(bad_type());
+    }
+    let items: Vec<Bound<'_, PyAny>> = roi.try_iter().map_err(|_| bad_type())?.collect::<PyResult<_>>()?;
+    if items.len() != 4 {
+        return Err(PyValueError::new_err(format!("roi: expected 4 values (u0, v0, u1, v1), got {}", items.len())));
+    }
+    let mut out = [0usize; 4];
+    for (o, x) in out.iter_mut().zip(&items) {
+        if x.is_instance_of::<PyBool>() || x.is_instance_of::<PyFloat>() {
+            return Err(bad_type());
+        }
+        let v: i64 = x.extract().map_err(|_| bad_type())?;
+        if v < 0 {
+            return Err(PyValueError::new_err(format!("roi: pixel coordinates must be >= 0, got {v}")));
+        }
+        *o = v as usize;
+    }
+    let [u0, v0, u1, v1] = out;
+    if u0 >= u1 || v0 >= v1 {
+        return Err(PyValueError::new_err(format!(
+            "roi: ({u0}, {v0}, {u1}, {v1}) is empty (need u0 < u1 and v0 < v1; the end is exclusive)"
+        )));
+    }
+    if u1 > w || v1 > h {
+        return Err(PyValueError::new_err(format!("roi: ({u0}, {v0}, {u1}, {v1}) reaches outside the {w}x{h} image")));
+    }
+    Ok(out)
+}
+
+/// A length in metres from keyword `name`: finite and >= 0 (> 0 when `positive`).
+fn metres(name: &str, v: f64, positive: bool) -> PyResult<f32> {
+    let ok = v.is_finite() && if positive { v > 0.0 } else { v >= 0.0 };
+    if !ok {
+        let need = if positive { "> 0" } else { ">= 0" };
+        return Err(PyValueError::new_err(format!("{name}: must be finite and {need} (metres), got {v}")));
+    }
+    Ok(v as f32)
+}
+
+/// A keyword argument that was given and is not None.
+fn present<'a, 'py>(o: Option<&'a Bound<'py, PyAny>>) -> Option<&'a Bound<'py, PyAny>> {
+    o.filter(|x| !x.is_none())
+}
+
+impl WorkspaceArgs<'_, '_> {
+    /// The workspace for a `w` x `h` frame; errors name the Python keyword.
+    fn build(&self, w: usize, h: usize) -> PyResult<Workspace> {
+        let mask = present(self.mask).map(|m| mask_from_py(m, w, h)).transpose()?;
+        let roi = present(self.roi).map(|r| roi_from_py(r, w, h)).transpose()?;
+        let min_depth = self.min_depth.map(|d| metres("min_depth", d, false)).transpose()?;
+        let max_depth = self.max_depth.map(|d| metres("max_depth", d, false)).transpose()?;
+        if let (Some(lo), Some(hi)) = (min_depth, max_depth) {
+            if lo > hi {
+                return Err(PyValueError::new_err(format!("min_depth: {lo} m is above max_depth {hi} m")));
+            }
+        }
+        let background = match present(self.background) {
+            Some(b) => {
+                let bg = depth_arg(b, "background")?;
+                if (bg.width(), bg.height()) != (w, h) {
+                    return Err(PyValueError::new_err(format!(
+                        "background has shape ({}, {}) but the depth map has shape ({h}, {w})",
+                        bg.height(),
+                        bg.width()
+                    )));
+                }
+                Some(bg)
+            }
+            None => None,
+        };
+        let background_threshold = match (self.background_threshold, &background) {
+            (Some(_), None) => {
+                return Err(PyValueError::new_err(
+                    "background_threshold: only meaningful with background= (the empty bin's depth map)",
+                ))
+            }
+            (Some(t), Some(_)) => metres("background_threshold", t, false)?,
+            (None, _) => Workspace::default().background_threshold,
+        };
+        let floor = self
+            .remove_floor
+            .map(|t| metres("remove_floor", t, true))
+            .transpose()?
+            .map(|threshold| FloorRemoval { seed: self.floor_seed, ..FloorRemoval::new(threshold) });
+        let ws = Workspace { roi, mask, min_depth, max_depth, background, background_threshold, floor };
+        ws.validate(w, h).map_err(lib_err)?;
+        Ok(ws)
+    }
+}
+
 fn frame_from_py(
     depth: &Bound<'_, PyAny>,
     intrinsics: &Bound<'_, PyAny>,
-    mask: Option<&Bound<'_, PyAny>>,
-    roi: Option<[usize; 4]>,
-    min_depth: Option<f32>,
-    max_depth: Option<f32>,
+    workspace: &WorkspaceArgs<'_, '_>,
 ) -> PyResult<Frame> {
     let depth = depth_from_py(depth)?;
     let (w, h) = (depth.width(), depth.height());
     let k = intrinsics_from_py(intrinsics, w, h)?;
-    let mask = mask.filter(|m| !m.is_none()).map(|m| mask_from_py(m, w, h)).transpose()?;
-    let workspace = Workspace { roi, mask, min_depth, max_depth, ..Workspace::default() };
-    workspace.validate(w, h).map_err(lib_err)?;
+    let workspace = workspace.build(w, h)?;
     Ok(Frame { depth, k, workspace })
 }
 
@@ -334,14 +451,11 @@ fn detect_any<'py>(
     depth: &Bound<'py, PyAny>,
     intrinsics: &Bound<'py, PyAny>,
     config: Option<PathBuf>,
-    mask: Option<&Bound<'py, PyAny>>,
-    roi: Option<[usize; 4]>,
-    min_depth: Option<f32>,
-    max_depth: Option<f32>,
+    workspace: WorkspaceArgs<'_, 'py>,
     top: Option<usize>,
     overrides: Option<&Bound<'py, PyDict>>,
 ) -> PyResult<Bound<'py, PyAny>> {
-    let frame = frame_from_py(depth, intrinsics, mask, roi, min_depth, max_depth)?;
+    let frame = frame_from_py(depth, intrinsics, &workspace)?;
     let params = hand_params(hand, config, overrides)?;
     let top = top.unwrap_or(usize::MAX);
     if top == 0 {
@@ -374,11 +488,19 @@ fn detect_any<'py>(
 ///
 /// depth: 2-D float32/float64 array in metres (NaN or <= 0 = no reading). intrinsics: dict or object
 /// with fx, fy, cx, cy (pixels) and optionally width, height. config: path of a TOML config (e.g. one
-/// exported by `tune`) or None for the defaults. mask: 2-D array, nonzero = may hold objects. roi:
-/// (u0, v0, u1, v1), end exclusive. top: keep the N best (None = all). overrides: keys of the
-/// [two_finger] table, e.g. edge_threshold=0.01.
+/// exported by `tune`) or None for the defaults. top: keep the N best (None = all). overrides: keys
+/// of the [two_finger] table, e.g. edge_threshold=0.01.
+///
+/// The workspace (what may be picked), as `grasptune detect`'s options: mask: 2-D array of the
+/// frame's shape, nonzero = may hold objects (--mask). roi: (u0, v0, u1, v1) in pixels, end exclusive
+/// (--roi). min_depth / max_depth: accepted depth range in metres (--min-depth / --max-depth).
+/// background: depth map of the empty bin (2-D float array in metres, the frame's shape); a pixel is
+/// an object where it is nearer than the background by more than background_threshold metres
+/// (default 0.02; --background / --background-threshold). remove_floor: find the bin floor as the
+/// dominant plane (RANSAC, seeded by floor_seed) and drop points within this many metres of it and
+/// behind it (--remove-floor / --seed). Bad values raise ValueError / TypeError naming the keyword.
 #[pyfunction]
-#[pyo3(signature = (depth, intrinsics, config=None, mask=None, *, roi=None, min_depth=None, max_depth=None, top=None, **overrides))]
+#[pyo3(signature = (depth, intrinsics, config=None, mask=None, *, roi=None, min_depth=None, max_depth=None, background=None, background_threshold=None, remove_floor=None, floor_seed=0, top=None, **overrides))]
 #[allow(clippy::too_many_arguments)]
 fn detect_two_finger<'py>(
     py: Python<'py>,
@@ -386,20 +508,26 @@ fn detect_two_finger<'py>(
     intrinsics: &Bound<'py, PyAny>,
     config: Option<PathBuf>,
     mask: Option<&Bound<'py, PyAny>>,
-    roi: Option<[usize; 4]>,
-    min_depth: Option<f32>,
-    max_depth: Option<f32>,
+    roi: Option<&Bound<'py, PyAny>>,
+    min_depth: Option<f64>,
+    max_depth: Option<f64>,
+    background: Option<&Bound<'py, PyAny>>,
+    background_threshold: Option<f64>,
+    remove_floor: Option<f64>,
+    floor_seed: u64,
     top: Option<usize>,
     overrides: Option<&Bound<'py, PyDict>>,
 ) -> PyResult<Bound<'py, PyAny>> {
-    detect_any(py, Hand::TwoFinger, depth, intrinsics, config, mask, roi, min_depth, max_depth, top, overrides)
+    let ws =
+        WorkspaceArgs { mask, roi, min_depth, max_depth, background, background_threshold, remove_floor, floor_seed };
+    detect_any(py, Hand::TwoFinger, depth, intrinsics, config, ws, top, overrides)
 }
 
 /// Suction grasps in one depth frame, best first, as a list of dicts with the JSON contract's fields
 /// (rank, u, v, position [m], score, approach [unit vector, camera frame], region, area [m^2], ...).
 /// Arguments as for `detect_two_finger`; overrides are keys of the [suction] table, e.g. cup_radius=0.01.
 #[pyfunction]
-#[pyo3(signature = (depth, intrinsics, config=None, mask=None, *, roi=None, min_depth=None, max_depth=None, top=None, **overrides))]
+#[pyo3(signature = (depth, intrinsics, config=None, mask=None, *, roi=None, min_depth=None, max_depth=None, background=None, background_threshold=None, remove_floor=None, floor_seed=0, top=None, **overrides))]
 #[allow(clippy::too_many_arguments)]
 fn detect_suction<'py>(
     py: Python<'py>,
@@ -407,13 +535,19 @@ fn detect_suction<'py>(
     intrinsics: &Bound<'py, PyAny>,
     config: Option<PathBuf>,
     mask: Option<&Bound<'py, PyAny>>,
-    roi: Option<[usize; 4]>,
-    min_depth: Option<f32>,
-    max_depth: Option<f32>,
+    roi: Option<&Bound<'py, PyAny>>,
+    min_depth: Option<f64>,
+    max_depth: Option<f64>,
+    background: Option<&Bound<'py, PyAny>>,
+    background_threshold: Option<f64>,
+    remove_floor: Option<f64>,
+    floor_seed: u64,
     top: Option<usize>,
     overrides: Option<&Bound<'py, PyDict>>,
 ) -> PyResult<Bound<'py, PyAny>> {
-    detect_any(py, Hand::Suction, depth, intrinsics, config, mask, roi, min_depth, max_depth, top, overrides)
+    let ws =
+        WorkspaceArgs { mask, roi, min_depth, max_depth, background, background_threshold, remove_floor, floor_seed };
+    detect_any(py, Hand::Suction, depth, intrinsics, config, ws, top, overrides)
 }
 
 fn space_of<'py, P: Tunable + Serialize>(py: Python<'py>) -> PyResult<Bound<'py, PyList>> {
@@ -701,13 +835,292 @@ impl PyEvaluator {
         let r = py.detach(move || evaluate_scene(&all[i], &p, &options)).map_err(lib_err)?;
         to_py(py, &r)
     }
+
+    /// Runs the built-in tuner's study (a sampler of `grasptune tune --sampler`, with racing) on these
+    /// scenes, over the hand's whole search space from the defaults, without files, split or export:
+    /// for comparing tuners on exactly the same evaluator and scenes.
+    ///
+    /// The budget: `max_scene_evals` scene evaluations and/or `trials` trials (at least one; the trial
+    /// that crosses the scene limit is finished, so the total may exceed it by under one trial's
+    /// scenes). `scenes`: indices to tune on, in evaluation order (None = all). A trial's value is
+    /// the mean per-scene score over them, a scene that cannot be scored counting 0, as in `tune`.
+    /// `seed` seeds the sampler and the racing; `jobs` trials run at once. `progress(done, total,
+    /// best)` as for `tune` (`total` = `trials`, or None).
+    ///
+    /// Returns {sampler, seed, racing, scene_evals, best: {id, value, params} | None, trials: [{id,
+    /// state ("complete"|"pruned"|"failed"), value, scenes_evaluated, scene_evals (cumulative, in
+    /// trial order: exact with jobs=1), seconds, params}]}.
+    #[pyo3(signature = (sampler="default", *, max_scene_evals=None, trials=None, scenes=None, seed=0, racing=true, jobs=1, progress=None))]
+    #[allow(clippy::too_many_arguments)]
+    fn tune<'py>(
+        &self,
+        py: Python<'py>,
+        sampler: &str,
+        max_scene_evals: Option<u64>,
+        trials: Option<usize>,
+        scenes: Option<Vec<usize>>,
+        seed: u64,
+        racing: bool,
+        jobs: usize,
+        progress: Option<&Bound<'py, PyAny>>,
+    ) -> PyResult<Bound<'py, PyAny>> {
+        let cb = PyProgress::new(progress)?;
+        if max_scene_evals.is_none() && trials.is_none() {
+            return Err(PyValueError::new_err("give a budget: max_scene_evals=N and/or trials=N"));
+        }
+        if max_scene_evals == Some(0) {
+            return Err(PyValueError::new_err("max_scene_evals: must be at least 1"));
+        }
+        if let Some(t) = trials.filter(|t| !(1..=100_000).contains(t)) {
+            return Err(PyValueError::new_err(format!("trials: must be in 1..=100000, got {t}")));
+        }
+        if !(1..=256).contains(&jobs) {
+            return Err(PyValueError::new_err(format!("jobs: must be in 1..=256, got {jobs}")));
+        }
+        let sampler_box = sampler_by_name(sampler).map_err(|e| PyValueError::new_err(format!("sampler: {e}")))?;
+        let idx = self.indices(scenes)?;
+        if idx.is_empty() {
+            return Err(PyValueError::new_err("scenes: no scenes to tune on"));
+        }
+        let mut budget = Budget { max_trials: trials, max_scene_evals: None };
+        if let Some(n) = max_scene_evals {
+            budget = budget.with_max_scene_evals(n);
+        }
+        let run = StudyRun {
+            scenes: &self.scenes,
+            idx: &idx,
+            eval: &self.options,
+            seed,
+            racing,
+            jobs,
+            budget,
+            progress: cb.clone(),
+            total: trials,
+        };
+        let hand = self.hand;
+        let done = py.detach(move || match hand {
+            Hand::TwoFinger => run.run::<TwoFingerParams>(sampler_box, HandParams::TwoFinger),
+            Hand::Suction => run.run::<SuctionParams>(sampler_box, HandParams::Suction),
+        });
+        let (space_trials, scene_evals) = cb.finish(done)?;
+        let out = PyDict::new(py);
+        out.set_item("sampler", sampler)?;
+        out.set_item("seed", seed)?;
+        out.set_item("racing", racing)?;
+        out.set_item("scene_evals", scene_evals)?;
+        let list = PyList::empty(py);
+        let mut cumulative = 0u64;
+        let mut best: Option<&FinishedTrial> = None;
+        for t in &space_trials {
+            cumulative += t.outcome.scenes_evaluated();
+            let d = PyDict::new(py);
+            d.set_item("id", t.id)?;
+            d.set_item("state", t.state().as_str())?;
+            d.set_item("value", t.value())?;
+            d.set_item("scenes_evaluated", t.outcome.scenes_evaluated())?;
+            d.set_item("scene_evals", cumulative)?;
+            d.set_item("seconds", t.outcome.seconds())?;
+            d.set_item("params", params_to_py(py, &t.params)?)?;
+            list.append(d)?;
+            if t.state() == TrialState::Complete && best.is_none_or(|b| t.value() > b.value()) {
+                best = Some(t);
+            }
+        }
+        match best {
+            Some(b) => {
+                let d = PyDict::new(py);
+                d.set_item("id", b.id)?;
+                d.set_item("value", b.value())?;
+                d.set_item("params", params_to_py(py, &b.params)?)?;
+                out.set_item("best", d)?;
+            }
+            None => out.set_item("best", py.None())?,
+        }
+        out.set_item("trials", list)?;
+        Ok(out.into_any())
+    }
+}
+
+/// Tuner params as a Python dict {name: int | float | str}.
+fn params_to_py<'py>(py: Python<'py>, params: &Params) -> PyResult<Bound<'py, PyDict>> {
+    let d = PyDict::new(py);
+    for (name, v) in params.iter() {
+        match v {
+            TunerValue::Int(i) => d.set_item(name, *i)?,
+            TunerValue::Float(x) => d.set_item(name, *x)?,
+            TunerValue::Cat(c) => d.set_item(name, c)?,
+        }
+    }
+    Ok(d)
+}
+
+/// The scene objective of `Evaluator.tune`: the same per-scene value as `grasptune tune`'s (an
+/// unrunnable parameter combination or an unscorable scene counts 0).
+struct EvaluatorObjective<'a, P> {
+    scenes: &'a [EvalScene],
+    base: P,
+    wrap: fn(P) -> HandParams,
+    eval: &'a EvalOptions,
+}
+
+impl<P: Tunable + Sync> SceneObjective for EvaluatorObjective<'_, P> {
+    fn n_scenes(&self) -> usize {
+        self.scenes.len()
+    }
+
+    fn evaluate_scene(&self, params: &Params, scene: usize) -> f64 {
+        let Ok(p) = apply(&self.base, params) else { return 0.0 };
+        let hp = (self.wrap)(p);
+        if hp.validate().is_err() {
+            return 0.0;
+        }
+        match evaluate_scene(&self.scenes[scene], &hp, self.eval) {
+            Ok(r) if r.counted => r.score,
+            _ => 0.0,
+        }
+    }
+}
+
+/// Forwards finished trials to a [`PyProgress`]; its `Break` stops the study.
+struct PyProgressObserver {
+    progress: Arc<PyProgress>,
+    total: Option<usize>,
+}
+
+impl Observer for PyProgressObserver {
+    fn on_trial(&mut self, view: &StudyView<'_>, _: &FinishedTrial) -> grasptune_tuner::Result<()> {
+        let best = view.best.and_then(FinishedTrial::value);
+        match self.progress.trial(view.trials.len(), self.total, best) {
+            ControlFlow::Continue(()) => Ok(()),
+            ControlFlow::Break(()) => Err(TunerError::Stopped { by: "the progress callback".into() }),
+        }
+    }
+}
+
+/// One `Evaluator.tune` study, run with the GIL released.
+struct StudyRun<'a> {
+    scenes: &'a [EvalScene],
+    idx: &'a [usize],
+    eval: &'a EvalOptions,
+    seed: u64,
+    racing: bool,
+    jobs: usize,
+    budget: Budget,
+    progress: Arc<PyProgress>,
+    total: Option<usize>,
+}
+
+impl StudyRun<'_> {
+    fn run<P: Tunable + Sync + Send + 'static>(
+        &self,
+        sampler: Box<dyn grasptune_tuner::Sampler>,
+        wrap: fn(P) -> HandParams,
+    ) -> PyResult<(Vec<FinishedTrial>, u64)> {
+        let space = tuner_space::<P>(&[]).map_err(lib_err)?;
+        let mut study = Study::new(space)
+            .with_direction(Direction::Maximize)
+            .with_seed(self.seed)
+            .with_sampler(sampler)
+            .with_observer(Box::new(PyProgressObserver { progress: self.progress.clone(), total: self.total }));
+        let objective = EvaluatorObjective { scenes: self.scenes, base: P::default(), wrap, eval: self.eval };
+        let racing = if self.racing { RacingConfig::new() } else { RacingConfig::disabled() };
+        match study.optimize_racing(&objective, self.idx, &racing, self.budget, self.jobs) {
+            // The progress callback's exception is raised by the caller.
+            Ok(()) | Err(TunerError::Stopped { .. }) => {}
+            Err(e) => return Err(GrasptuneError::new_err(format!("tuner: {e}"))),
+        }
+        let evals = study.scene_evals();
+        Ok((study.trials().to_vec(), evals))
+    }
+}
+
+// ---------------------------------------------------------------------------------------------------
+// Tuning
+
+/// A Python progress callback `progress(done, total, best)` of a tuning run.
+///
+/// It is called after every finished trial with the GIL re-acquired, on the thread that called
+/// `tune` (the study's thread). Its first exception, or a pending signal such as Ctrl-C (checked at
+/// every trial, callback or not), is kept and stops the run; [`PyProgress::finish`] re-raises it.
+struct PyProgress {
+    callback: Option<Py<PyAny>>,
+    error: Mutex<Option<PyErr>>,
+}
+
+impl PyProgress {
+    fn new(callback: Option<&Bound<'_, PyAny>>) -> PyResult<Arc<Self>> {
+        let callback = callback.filter(|c| !c.is_none());
+        if let Some(c) = callback {
+            if !c.is_callable() {
+                return Err(PyTypeError::new_err(format!(
+                    "progress: expected a callable progress(done, total, best), got {}",
+                    c.get_type().name()?
+                )));
+            }
+        }
+        Ok(Arc::new(PyProgress { callback: callback.map(|c| c.clone().unbind()), error: Mutex::new(None) }))
+    }
+
+    fn failed(&self) -> bool {
+        self.error.lock().expect("progress lock").is_some()
+    }
+
+    /// One finished trial: signals, then the callback. `Break` once anything raised.
+    fn trial(&self, done: usize, total: Option<usize>, best: Option<f64>) -> ControlFlow<()> {
+        if self.failed() {
+            return ControlFlow::Break(());
+        }
+        let r = Python::attach(|py| {
+            py.check_signals()?;
+            match &self.callback {
+                Some(cb) => cb.call1(py, (done, total, best)).map(drop),
+                None => Ok(()),
+            }
+        });
+        match r {
+            Ok(()) => ControlFlow::Continue(()),
+            Err(e) => {
+                *self.error.lock().expect("progress lock") = Some(e);
+                ControlFlow::Break(())
+            }
+        }
+    }
+
+    /// Between phases: only signals.
+    fn poll(&self) -> ControlFlow<()> {
+        if self.failed() {
+            return ControlFlow::Break(());
+        }
+        match Python::attach(|py| py.check_signals()) {
+            Ok(()) => ControlFlow::Continue(()),
+            Err(e) => {
+                *self.error.lock().expect("progress lock") = Some(e);
+                ControlFlow::Break(())
+            }
+        }
+    }
+
+    /// The run's result, or the exception that stopped it.
+    fn finish<T>(&self, r: PyResult<T>) -> PyResult<T> {
+        match self.error.lock().expect("progress lock").take() {
+            Some(e) => Err(e),
+            None => r,
+        }
+    }
 }
 
 /// Runs the built-in tuner exactly as `grasptune tune` does (racing, train/selection/test split,
 /// journal, exported config, CSVs and plots in `out`) and returns the summary dict (default vs tuned
 /// scores on tuning and test scenes, trials, pruned, scene evaluations, config path ...).
+///
+/// progress: optional `progress(done, total, best)`, called after every finished trial with the
+/// GIL held: `done` trials finished (resumed ones included, never decreasing), `total` the trial
+/// budget (the run ends sooner when max_scene_evals is reached), `best` the best complete trial's
+/// mean score on the tuning scenes so far (None before the first). An exception it raises stops the
+/// run after that trial and propagates from `tune`; so does Ctrl-C (KeyboardInterrupt), callback or
+/// not. The finished trials stay in the journal: `resume=True` continues the run.
 #[pyfunction]
-#[pyo3(signature = (object=None, hand=None, *, dataset=None, trials=40, sampler="default", seed=0, out=PathBuf::from("reports/tune"), jobs=2, n_scenes=40, scene_seed=0, objects=None, resume=false, racing=true, test_fraction=0.25, max_scene_evals=None, max_ms_per_frame=None))]
+#[pyo3(signature = (object=None, hand=None, *, dataset=None, trials=40, sampler="default", seed=0, out=PathBuf::from("reports/tune"), jobs=2, n_scenes=40, scene_seed=0, objects=None, resume=false, racing=true, test_fraction=0.25, max_scene_evals=None, max_ms_per_frame=None, progress=None))]
 #[allow(clippy::too_many_arguments)]
 fn tune<'py>(
     py: Python<'py>,
@@ -727,7 +1140,9 @@ fn tune<'py>(
     test_fraction: f64,
     max_scene_evals: Option<u64>,
     max_ms_per_frame: Option<f64>,
+    progress: Option<&Bound<'py, PyAny>>,
 ) -> PyResult<Bound<'py, PyAny>> {
+    let cb = PyProgress::new(progress)?;
     let kind = object.map(parse_kind).transpose()?;
     let source = match (dataset, kind) {
         (Some(_), Some(_)) => return Err(PyValueError::new_err("give either object or dataset, not both")),
@@ -752,7 +1167,17 @@ fn tune<'py>(
         eval: EvalOptions { seed, ..EvalOptions::default() },
         clearing_report: false,
     };
-    let summary = py.detach(|| run_tune(&opts, Arc::new(|_| {}))).map_err(lib_err)?;
+    let progress: ProgressFn = {
+        let cb = cb.clone();
+        Arc::new(move |p: TuneProgress| match p {
+            TuneProgress::Trials { done, total, best } => cb.trial(done, Some(total), best),
+            // Scene events come from worker threads, where signals cannot be checked.
+            TuneProgress::Scenes { .. } if cb.failed() => ControlFlow::Break(()),
+            TuneProgress::Scenes { .. } => ControlFlow::Continue(()),
+            TuneProgress::Reporting => cb.poll(),
+        })
+    };
+    let summary = cb.finish(py.detach(|| run_tune(&opts, progress)).map_err(lib_err))?;
     to_py(py, &summary)
 }
 
@@ -761,6 +1186,7 @@ fn tune<'py>(
 fn _grasptune(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("GrasptuneError", m.py().get_type::<GrasptuneError>())?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
+    m.add("SAMPLERS", grasptune_tuner::SAMPLER_NAMES.to_vec())?;
     m.add_function(wrap_pyfunction!(load_depth, m)?)?;
     m.add_function(wrap_pyfunction!(detect_two_finger, m)?)?;
     m.add_function(wrap_pyfunction!(detect_suction, m)?)?;
