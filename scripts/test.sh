@@ -13,7 +13,8 @@ cargo test --workspace --doc --locked
 # Python: the extension shares target/ (same dev profile), so only pyo3 and the bindings compile anew.
 venv="$root/python/.venv"
 [ -x "$venv/bin/python" ] || python3 -m venv "$venv"
-"$venv/bin/pip" install --quiet --disable-pip-version-check "maturin>=1.9.4,<2" numpy pytest
+# optuna, scipy and matplotlib: for the quick run of python/bench/compare_tuners.py (skipped without them).
+"$venv/bin/pip" install --quiet --disable-pip-version-check "maturin>=1.9.4,<2" numpy pytest optuna scipy matplotlib
 VIRTUAL_ENV="$venv" CARGO_TARGET_DIR="$root/target" "$venv/bin/maturin" develop --quiet -m python/Cargo.toml
 # The CLI-comparison tests run the binary that cargo test built.
 GRASPTUNE_BIN="$root/target/debug/grasptune" "$venv/bin/pytest" -q python/tests
