@@ -11,7 +11,7 @@ __version__: str
 SAMPLERS: List[str]
 """The built-in tuner's sampler names ("default" first), for ``tune`` / ``Evaluator.tune``."""
 
-ProgressCallback = Callable[[int, Optional[int], Optional[float]], Any]
+_ProgressCallback = Callable[[int, Optional[int], Optional[float]], Any]
 """``progress(done, total, best)``: trials finished (never decreasing), the trial budget (None when
 only scene evaluations are limited), the best complete trial's tuning score so far (None before)."""
 
@@ -139,7 +139,7 @@ class Evaluator:
         seed: int = 0,
         racing: bool = True,
         jobs: int = 1,
-        progress: Optional[ProgressCallback] = None,
+        progress: Optional[_ProgressCallback] = None,
     ) -> Dict[str, Any]:
         """The built-in tuner's study (sampler + racing) on these scenes, no files: {sampler, seed,
         racing, scene_evals, best: {id, value, params} | None, trials: [{id, state, value,
@@ -178,7 +178,7 @@ def tune(
     test_fraction: float = 0.25,
     max_scene_evals: Optional[int] = None,
     max_ms_per_frame: Optional[float] = None,
-    progress: Optional[ProgressCallback] = None,
+    progress: Optional[_ProgressCallback] = None,
 ) -> Dict[str, Any]:
     """The built-in tuner as ``grasptune tune``; returns the summary. ``progress(done, total, best)``
     is called after every trial (GIL held); its exception, or Ctrl-C, stops the run and propagates
