@@ -102,7 +102,8 @@ pub struct TuneSummary {
     pub scene_evals: u64,
     /// Scene evaluations the same trials would have cost without racing.
     pub scene_evals_unraced: u64,
-    /// Whether the exported config is the default (no tuned config beat it on the selection scenes).
+    /// Whether the exported config is the default (no tuned config beat it both on the selection scenes
+    /// and over the tuning and selection scenes together).
     pub exported_default: bool,
     /// The exported config file.
     pub config: String,
@@ -271,6 +272,28 @@ fn validate(opts: &TuneOptions) -> Result<()> {
     opts.eval.validate()
 }
 
+/// A candidate's mean scores on the tuning and the selection scenes.
+#[derive(Clone, Copy, Debug, PartialEq)]
+struct ExportScores {
+    tune: f64,
+    select: f64,
+}
+
+/// Which candidate to export instead of the default, if any: among those at least as good as the
+/// default on the selection scenes, the best over tuning and selection scenes pooled (weighted by
+/// their scene counts), when it beats the default's pooled score. Ties keep the earlier candidate.
+fn choose_export(default: ExportScores, candidates: &[ExportScores], n_tune: usize, n_select: usize) -> Option<usize> {
+    let (a, b) = (n_tune as f64, n_select as f64);
+    let pooled = |s: &ExportScores| (s.tune * a + s.select * b) / (a + b).max(1.0);
+    let mut best = (pooled(&default), None);
+    for (i, c) in candidates.iter().enumerate() {
+        if c.select >= default.select && pooled(c) > best.0 {
+            best = (pooled(c), Some(i));
+        }
+    }
+    best.1
+}
+
 /// Three seeded, disjoint index sets: tune, selection, test.
 fn split3(n: usize, fraction: f64, seed: u64) -> Result<(Vec<usize>, Vec<usize>, Vec<usize>)> {
     if n < 6 {
@@ -330,12 +353,19 @@ fn run_hand<P: HandOps>(
         return Err(stopped(&opts.out));
     }
 
-    // Choose the exported config on the selection scenes among the best complete trials and the default.
+    // Choose the exported config among the best complete trials and the default. A trial's tuning
+    // score is biased upward (it is the best of many on those scenes), so a candidate must do at least
+    // as well as the default on the selection scenes, which it was not tuned on, and better than it
+    // over tuning and selection scenes together: with a few dozen binary outcomes a lucky streak on
+    // the selection scenes alone would otherwise export a config worse than the default.
     let select = subset(&set.scenes, &select_idx);
+    let tune_scenes = subset(&set.scenes, &tune_idx);
     let mut complete: Vec<&FinishedTrial> =
         study.trials().iter().filter(|t| t.state() == TrialState::Complete && t.value().is_some()).collect();
     complete.sort_by(|a, b| b.value().unwrap().total_cmp(&a.value().unwrap()).then(a.id.cmp(&b.id)));
-    let mut best = (evaluate(&select, &base.clone().wrap(), &opts.eval, true)?.score, f64::NEG_INFINITY, None);
+    let default_select = evaluate(&select, &base.clone().wrap(), &opts.eval, true)?.score;
+    let default_tune = evaluate(&tune_scenes, &base.clone().wrap(), &opts.eval, true)?.score;
+    let mut candidates = Vec::new();
     for t in complete.iter().take(5) {
         let p = apply(&base, &t.params)?;
         let hp = p.clone().wrap();
@@ -343,17 +373,21 @@ fn run_hand<P: HandOps>(
             continue;
         }
         let s = evaluate(&select, &hp, &opts.eval, true)?.score;
-        let tune_score = t.value().unwrap();
-        if s > best.0 || (s == best.0 && best.2.is_some() && tune_score > best.1) {
-            best = (s, tune_score, Some((t.id, p)));
-        }
+        candidates.push((ExportScores { tune: t.value().unwrap(), select: s }, t.id, p));
     }
-    let (exported_default, tuned, tuned_id) = match best.2 {
-        Some((id, p)) => (false, p, Some(id)),
+    let default_scores = ExportScores { tune: default_tune, select: default_select };
+    let scores: Vec<ExportScores> = candidates.iter().map(|c| c.0).collect();
+    let chosen = choose_export(default_scores, &scores, tune_idx.len(), select_idx.len());
+    // The exported config's score on the selection scenes (written to its provenance).
+    let selection_score = chosen.map_or(default_select, |i| scores[i].select);
+    let (exported_default, tuned, tuned_id) = match chosen {
+        Some(i) => {
+            let (_, id, p) = candidates.swap_remove(i);
+            (false, p, Some(id))
+        }
         None => (true, base.clone(), None),
     };
 
-    let tune_scenes = subset(&set.scenes, &tune_idx);
     let test = subset(&set.scenes, &test_idx);
     let m = |p: &P, scenes: &[EvalScene]| evaluate(scenes, &p.clone().wrap(), &opts.eval, true);
     let (d_tune, t_tune) = (m(&base, &tune_scenes)?, m(&tuned, &tune_scenes)?);
@@ -399,7 +433,7 @@ fn run_hand<P: HandOps>(
         config: config_path.display().to_string(),
     };
 
-    write_config(&config_path, tuned, opts, &summary, tuned_id, best.0)?;
+    write_config(&config_path, tuned, opts, &summary, tuned_id, selection_score)?;
     write_summary_csv(&opts.out.join("summary.csv"), std::slice::from_ref(&summary))?;
     let values: Vec<f64> = study
         .trials()
@@ -476,4 +510,30 @@ pub fn write_summary_csv(path: &Path, rows: &[TuneSummary]) -> Result<()> {
     }
     let bytes = w.into_inner().map_err(|e| Error::Usage(format!("summary CSV: {e}")))?;
     write_atomic(path, &bytes)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn s(tune: f64, select: f64) -> ExportScores {
+        ExportScores { tune, select }
+    }
+
+    #[test]
+    fn export_needs_the_selection_scenes_and_the_pooled_score_to_agree() {
+        let default = s(0.50, 0.50);
+        // Better on both: exported.
+        assert_eq!(choose_export(default, &[s(0.70, 0.60)], 16, 8), Some(0));
+        // A lucky streak on the selection scenes but worse over all 24 scenes: the default stays.
+        assert_eq!(choose_export(default, &[s(0.30, 0.75)], 16, 8), None);
+        // Great on its own tuning scenes but worse on the selection scenes: the default stays.
+        assert_eq!(choose_export(default, &[s(0.95, 0.375)], 16, 8), None);
+        // Equal everywhere: no reason to change.
+        assert_eq!(choose_export(default, &[s(0.50, 0.50)], 16, 8), None);
+        // Of two admissible candidates the better pooled one wins; ties keep the earlier.
+        assert_eq!(choose_export(default, &[s(0.60, 0.50), s(0.80, 0.625)], 16, 8), Some(1));
+        assert_eq!(choose_export(default, &[s(0.80, 0.625), s(0.80, 0.625)], 16, 8), Some(0));
+        assert_eq!(choose_export(default, &[], 16, 8), None);
+    }
 }
