@@ -111,11 +111,9 @@ fn two_touching_boxes_of_equal_height_give_one_grasp_each_away_from_the_seam() {
     }
 }
 
-#[test]
-fn grooved_half_of_a_plate_loses_to_its_flat_half() {
-    // 160 x 80 mm plate: a base 8 mm thick; on the right half (x > 0) a flat 2 mm layer; on the left
-    // half ribs 5 mm wide, 2 mm high every 8 mm, i.e. grooves 3 mm wide and 2 mm deep.
-    let params = SuctionParams::default();
+/// A 160 x 80 mm plate: a base 8 mm thick; on the right half (x > 0) a flat 2 mm layer; on the left
+/// half ribs 5 mm wide, 2 mm high every 8 mm, i.e. grooves 3 mm wide and 2 mm deep.
+fn grooved_plate() -> Scene {
     let block = |sx: f32, sy: f32, sz: f32, x: f32, z0: f32| {
         (SharedShape::cuboid(sx / 2.0, sy / 2.0, sz / 2.0), Pose::translation(x, 0.0, z0 + sz / 2.0))
     };
@@ -129,7 +127,13 @@ fn grooved_half_of_a_plate_loses_to_its_flat_half() {
         let (s, p) = block(0.005, 0.08, 0.002, x, 0.008);
         scene = scene.with(1, s, p);
     }
-    let (_, det) = run(&scene, &params);
+    scene
+}
+
+#[test]
+fn grooved_half_of_a_plate_loses_to_its_flat_half() {
+    let params = SuctionParams::default();
+    let (_, det) = run(&grooved_plate(), &params);
     assert_grasps_sane(&det);
     let g = det.grasps.first().expect("a grasp on the plate");
     let p = world(g.position);
@@ -605,19 +609,7 @@ fn a_box_top_seen_through_sensor_noise_still_seals_and_grooves_still_leak() {
         assert!((world(g.position)[2] - 0.05).abs() < 0.004, "seed {seed}: {g:?}");
     }
     // The grooved plate of the closed-form test, through the same sensor.
-    let block = |sx: f32, sy: f32, sz: f32, x: f32, z0: f32| {
-        (SharedShape::cuboid(sx / 2.0, sy / 2.0, sz / 2.0), Pose::translation(x, 0.0, z0 + sz / 2.0))
-    };
-    let mut plate = Scene::new().with_floor();
-    let (s, p) = block(0.16, 0.08, 0.008, 0.0, 0.0);
-    plate = plate.with(1, s, p);
-    let (s, p) = block(0.08, 0.08, 0.002, 0.04, 0.008);
-    plate = plate.with(1, s, p);
-    for k in 0..10 {
-        let x = -0.08 + 0.0025 + 0.008 * k as f32 + 0.0015;
-        let (s, p) = block(0.005, 0.08, 0.002, x, 0.008);
-        plate = plate.with(1, s, p);
-    }
+    let plate = grooved_plate();
     for seed in 0..4 {
         let (_, det) = run_noisy(&plate, &params, seed);
         for g in &det.grasps {
