@@ -74,4 +74,8 @@ pub struct SuctionGrasp {
     /// Angle between the approach and the camera axis (radians).
     #[serde(default)]
     pub approach_angle: f64,
+    /// How far the contact lies behind the top of the pile (the frame's nearest flat point), along the
+    /// camera axis (metres).
+    #[serde(default)]
+    pub depth_below_top: f64,
 }

@@ -130,6 +130,7 @@ impl CsvRow for SuctionGrasp {
             "centroid_distance",
             "normal_variance",
             "approach_angle",
+            "depth_below_top",
         ]
     }
     fn row(&self) -> Vec<String> {
@@ -141,7 +142,9 @@ impl CsvRow for SuctionGrasp {
                 .chain(self.approach.map(f)),
         );
         r.push(self.region.to_string());
-        r.extend([self.area, self.centroid_distance, self.normal_variance, self.approach_angle].map(f));
+        r.extend(
+            [self.area, self.centroid_distance, self.normal_variance, self.approach_angle, self.depth_below_top].map(f),
+        );
         r
     }
 }
@@ -206,6 +209,7 @@ mod tests {
             centroid_distance: 0.0,
             normal_variance: 0.0,
             approach_angle: 0.0,
+            depth_below_top: 0.0,
         }
     }
 

@@ -328,6 +328,7 @@ mod tests {
                     centroid_distance: 0.0,
                     normal_variance: 0.0,
                     approach_angle: 0.0,
+                    depth_below_top: 0.0,
                 })
             };
             if floor_first {

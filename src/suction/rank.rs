@@ -54,6 +54,7 @@ pub fn rank(cloud: &Cloud, normals: &[[f32; 3]], mut candidates: Vec<Candidate>,
                 centroid_distance: c.pixel.centroid_distance as f64,
                 normal_variance: c.pixel.normal_variance as f64,
                 approach_angle: c.pixel.approach_angle as f64,
+                depth_below_top: c.pixel.depth_below_top as f64,
             }
         })
         .collect()
