@@ -364,7 +364,8 @@ fn run_hand<P: HandOps>(
         study.trials().iter().filter(|t| t.state() == TrialState::Complete && t.value().is_some()).collect();
     complete.sort_by(|a, b| b.value().unwrap().total_cmp(&a.value().unwrap()).then(a.id.cmp(&b.id)));
     let default_select = evaluate(&select, &base.clone().wrap(), &opts.eval, true)?.score;
-    let default_tune = evaluate(&tune_scenes, &base.clone().wrap(), &opts.eval, true)?.score;
+    // The default's tuning-scene metrics are reported below as well: evaluated once.
+    let d_tune = evaluate(&tune_scenes, &base.clone().wrap(), &opts.eval, true)?;
     let mut candidates = Vec::new();
     for t in complete.iter().take(5) {
         let p = apply(&base, &t.params)?;
@@ -375,7 +376,7 @@ fn run_hand<P: HandOps>(
         let s = evaluate(&select, &hp, &opts.eval, true)?.score;
         candidates.push((ExportScores { tune: t.value().unwrap(), select: s }, t.id, p));
     }
-    let default_scores = ExportScores { tune: default_tune, select: default_select };
+    let default_scores = ExportScores { tune: d_tune.score, select: default_select };
     let scores: Vec<ExportScores> = candidates.iter().map(|c| c.0).collect();
     let chosen = choose_export(default_scores, &scores, tune_idx.len(), select_idx.len());
     // The exported config's score on the selection scenes (written to its provenance).
@@ -390,7 +391,7 @@ fn run_hand<P: HandOps>(
 
     let test = subset(&set.scenes, &test_idx);
     let m = |p: &P, scenes: &[EvalScene]| evaluate(scenes, &p.clone().wrap(), &opts.eval, true);
-    let (d_tune, t_tune) = (m(&base, &tune_scenes)?, m(&tuned, &tune_scenes)?);
+    let tuned_tune = if exported_default { d_tune.score } else { m(&tuned, &tune_scenes)?.score };
     let (d_test, t_test) = (m(&base, &test)?, m(&tuned, &test)?);
     let top1 = |x: &Metrics| if opts.eval.objective == Objective::Top1 { x.score } else { x.top1_success };
     let clearing = |p: &P| -> Result<Option<f64>> {
@@ -416,7 +417,7 @@ fn run_hand<P: HandOps>(
         selection_scenes: select_idx.len(),
         test_scenes: test_idx.len(),
         default_tune: d_tune.score,
-        tuned_tune: t_tune.score,
+        tuned_tune,
         default_test: d_test.score,
         tuned_test: t_test.score,
         default_top1_test: top1(&d_test),
