@@ -143,6 +143,27 @@ fn finger_landing_on_a_neighbour_collides_and_one_landing_on_the_target_is_too_w
     assert_eq!(reason(v), Some(FailureReason::TooWide));
 }
 
+#[test]
+fn tips_deeper_below_the_top_than_the_fingers_are_long_push_the_palm_into_it() {
+    let cam = camera();
+    let p = JudgeParams::default(); // 40 mm fingers, 1 mm position tolerance
+                                    // An 80 mm tall box: tips 45 mm below its top put the palm 5 mm into it; 35 mm below leave 5 mm.
+    let tall = with_props(
+        Scene::new().with_floor().with_box_on_floor(1, [0.0, 0.0], [0.04, 0.04, 0.08], 0.0),
+        1,
+        ObjectKind::Potato,
+        0.1,
+        0.5,
+    );
+    let deep = two_finger(&cam, [0.0, 0.0, 0.08 - 0.046], X, 0.06);
+    assert_eq!(reason(judge_two_finger(&deep, &tall, &cam, &p)), Some(FailureReason::FingerCollision));
+    let within = two_finger(&cam, [0.0, 0.0, 0.08 - 0.036], X, 0.06);
+    assert_eq!(judge_two_finger(&within, &tall, &cam, &p), Verdict::success(1));
+    // Longer fingers reach deeper.
+    let long = JudgeParams { finger_length: 0.06, ..p };
+    assert_eq!(judge_two_finger(&deep, &tall, &cam, &long), Verdict::success(1));
+}
+
 /// A banana-like bar: a lying cylinder, 18 cm long, 36 mm thick, 120 g, axis along world y.
 fn banana() -> Scene {
     let s = Scene::new().with_floor().with_lying_cylinder(1, [0.0, 0.0], 0.018, 0.18, 0.0);

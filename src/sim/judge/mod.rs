@@ -49,8 +49,12 @@ pub struct JudgeParams {
     pub finger_width: f64,
     /// Finger extent along the closing line (m).
     pub finger_thickness: f64,
-    /// Finger length from the tip toward the palm (m): the part that can collide while descending.
+    /// Finger length from the tip to the palm (m): how deep below an object's top the tips can go
+    /// before the palm touches it.
     pub finger_length: f64,
+    /// Thickness of the palm behind the fingers (m), along the approach. The palm spans both fingers
+    /// and the opening between them and, like the fingers, must descend without collision.
+    pub palm_thickness: f64,
     /// Gripping force of each finger (N).
     pub grip_force: f64,
     /// Radius of the contact patch a finger pad makes (m); torsional friction ~ 2/3 mu F r per pad.
@@ -97,6 +101,7 @@ impl Default for JudgeParams {
             finger_width: 0.010,
             finger_thickness: 0.008,
             finger_length: 0.040,
+            palm_thickness: 0.020,
             grip_force: 20.0,
             contact_patch_radius: 0.005,
             cup_radius: 0.010,
@@ -127,6 +132,7 @@ impl JudgeParams {
             ("finger_width", self.finger_width),
             ("finger_thickness", self.finger_thickness),
             ("finger_length", self.finger_length),
+            ("palm_thickness", self.palm_thickness),
             ("grip_force", self.grip_force),
             ("contact_patch_radius", self.contact_patch_radius),
             ("cup_radius", self.cup_radius),

@@ -17,7 +17,8 @@ pub enum FailureReason {
     /// Nothing under the tool or between the fingers: the grasp closes on air.
     Missed,
     // ---- two-finger ----
-    /// A finger hits a body (a neighbour, the floor, a bin wall) while descending to the grip depth.
+    /// A finger, or the palm behind the fingers, hits a body (a neighbour, the floor, a bin wall, the
+    /// target's top when the tips go deeper than the fingers are long) while descending.
     FingerCollision,
     /// The target object does not fit between the open fingers: a finger lands on it.
     TooWide,

@@ -14,6 +14,9 @@
 //! 2. descent: each finger is swept from the camera plane down the approach to the tip depth; hitting
 //!    the gripped object itself means it does not fit the opening (`TooWide`), hitting anything else
 //!    is a `FingerCollision`. (Step 1 is computed first only so that this distinction can be made.)
+//!    The palm (a slab across both fingers and the opening, `palm_thickness` thick, right behind the
+//!    fingers' `finger_length`) is swept the same way: fingers inserted deeper than they are long
+//!    push the palm into the object's top (`FingerCollision` too).
 //! 3. `Pinned`: another object rests on the gripped one or blocks its lift.
 //! 4. `Slip`: the force each finger applies (along the closing line) must lie in the friction cone
 //!    of the contact normal (half-angle `atan(mu)`), and the two pads' friction `2 mu F` must carry
@@ -44,6 +47,7 @@ struct Gripper {
     travel: f32,
     half_opening: f32,
     finger: Cuboid,
+    palm: Cuboid,
     rotation: Rotation,
 }
 
@@ -71,14 +75,26 @@ impl Gripper {
             p.finger_width as f32 / 2.0,
             p.finger_length as f32 / 2.0,
         ));
+        let half_opening = g.opening_width as f32 / 2.0;
+        let palm = Cuboid::new(Vector::new(
+            half_opening + p.finger_thickness as f32,
+            p.finger_width as f32 / 2.0,
+            p.palm_thickness as f32 / 2.0,
+        ));
         let rotation = Rotation::from_mat3(&Mat3::from_cols(d, e, a));
-        Some(Gripper { tip, d, a, e, travel, half_opening: g.opening_width as f32 / 2.0, finger, rotation })
+        Some(Gripper { tip, d, a, e, travel, half_opening, finger, palm, rotation })
     }
 
     /// Pose of finger `side` (-1: the first finger, on the -d side; +1: the second) at the grip depth.
     fn finger_pose(&self, side: f32) -> Pose {
         let centre = self.tip + self.d * side * (self.half_opening + self.finger.half_extents.x)
             - self.a * self.finger.half_extents.z;
+        Pose::from_parts(centre, self.rotation)
+    }
+
+    /// Pose of the palm when the tips are at the grip depth: right behind the fingers.
+    fn palm_pose(&self) -> Pose {
+        let centre = self.tip - self.a * (2.0 * self.finger.half_extents.z + self.palm.half_extents.z);
         Pose::from_parts(centre, self.rotation)
     }
 }
@@ -98,7 +114,7 @@ pub fn judge_two_finger(g: &TwoFingerGrasp, scene: &Scene, camera: &Camera, p: &
     let object_of = |h: &Option<Hit>| h.filter(|h| h.id != ENVIRONMENT).map(|h| h.id);
     let target = object_of(&first).or(object_of(&second));
 
-    // 2. Descent from the camera plane down to the grip depth.
+    // 2. Descent from the camera plane down to the grip depth: the fingers, then the palm.
     for side in [-1.0, 1.0] {
         let end = grip.finger_pose(side);
         let start = Pose::from_parts(end.translation - grip.a * grip.travel, end.rotation);
@@ -107,6 +123,16 @@ pub fn judge_two_finger(g: &TwoFingerGrasp, scene: &Scene, camera: &Camera, p: &
                 let reason =
                     if Some(hit.id) == target { FailureReason::TooWide } else { FailureReason::FingerCollision };
                 return Verdict::failure(reason, target);
+            }
+        }
+    }
+    let palm_end = grip.palm_pose();
+    let palm_travel = grip.travel - 2.0 * grip.finger.half_extents.z;
+    if palm_travel > 0.0 {
+        let start = Pose::from_parts(palm_end.translation - grip.a * palm_travel, palm_end.rotation);
+        if let Some(hit) = q.cast_shape(&grip.palm, &start, grip.a, palm_travel, |_| false) {
+            if hit.toi < palm_travel - 1e-5 {
+                return Verdict::failure(FailureReason::FingerCollision, target);
             }
         }
     }
