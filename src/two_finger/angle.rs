@@ -7,7 +7,7 @@ use serde::Serialize;
 
 use super::edges::{Edge, EdgeConfig, Side};
 use super::insertion::{reach, FingerFootprint};
-use super::pairing::{pair_row, Pair, PairConfig, PairCounts, SideCandidate};
+use super::pairing::{pair_row, Pair, PairConfig, PairCounts, RowMaps, SideCandidate};
 use super::params::TwoFingerParams;
 use super::pool::WorkingGrid;
 use super::rotate::Rotation;
@@ -143,6 +143,7 @@ pub fn process_angle(
     let ins = params.insertion_depth as f32;
     let min_convex = params.min_convex_height as f32 - super::DEPTH_TOLERANCE;
     let tolerance = params.linearity_tolerance as f32;
+    let max_obliqueness = params.max_contact_angle_deg.to_radians() as f32;
     let mut counts = PairCounts::default();
     ws.pairs.clear();
     for y in (0..h).filter(|&y| ws.object_rows[y]) {
@@ -160,7 +161,7 @@ pub fn process_angle(
                 continue;
             }
             let metres_per_sample = (e.z_top as f64 / geom.focal) as f32;
-            let (linearity, outermost) = side_linearity(
+            let fit = side_linearity(
                 &ws.rows,
                 y,
                 e,
@@ -169,14 +170,18 @@ pub fn process_angle(
                 metres_per_sample,
                 tolerance,
             );
+            // A finger pushing on a surface this oblique slides along it (out of the friction cone).
+            if fit.obliqueness > max_obliqueness {
+                continue;
+            }
             // The finger spans several rows and touches the object where it sticks out farthest over
             // them: its free space (and the contact used for the width) starts there.
-            let e = &Edge { far: outermost, ..*e };
+            let e = &Edge { far: fit.outermost, ..*e };
             let reach = reach(&ws.vertical, w, y, e, e.z_top + ins + super::DEPTH_TOLERANCE, geom.reach_cap);
             if !geom.footprint.is_free(reach) {
                 continue;
             }
-            let c = SideCandidate { edge: *e, linearity, reach: reach as u32 };
+            let c = SideCandidate { edge: *e, linearity: fit.linearity, reach: reach as u32 };
             if left {
                 stats.left_candidates += 1;
                 ws.lefts.push(c);
@@ -189,17 +194,12 @@ pub fn process_angle(
             continue;
         }
         let range = y * w..(y + 1) * w;
-        pair_row(
-            y,
-            &ws.depth[range.clone()],
-            &ws.object[range],
-            &ws.lefts,
-            &ws.rights,
-            params,
-            &geom.pair,
-            &mut ws.pairs,
-            &mut counts,
-        );
+        let row = RowMaps {
+            depth: &ws.depth[range.clone()],
+            object: &ws.object[range.clone()],
+            under_finger: &ws.vertical[range],
+        };
+        pair_row(y, row, &ws.lefts, &ws.rights, params, &geom.pair, &mut ws.pairs, &mut counts);
     }
     stats.pairs_formed = counts.formed;
 

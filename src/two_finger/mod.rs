@@ -18,16 +18,20 @@
 //!    is an object, it is at least `min_convex_height` tall, and a finger lowered to
 //!    `z_top + insertion_depth` beside it hits no reading (a sliding min over the finger's rows,
 //!    [`window`], leaves a short walk along the row per edge, [`insertion`]); its contact edge's
-//!    linearity over the finger width is
-//!    measured ([`score`]); left and right candidates on one row pair up into grasps ([`pairing`]).
+//!    linearity over the finger width is measured, and an edge more oblique to the closing line than
+//!    `max_contact_angle_deg` is dropped (the finger would push the object out sideways) ([`score`]);
+//!    left and right candidates on one row pair up into grasps ([`pairing`]).
 //! 4. **Priority ordering.** Each candidate's normalised proximity (nearness of its top to the camera
 //!    among the frame's candidates), convex height (1 from twice the insertion depth up) and linearity make
 //!    a weighted mean, the score; candidates within `merge_radius` and `merge_angle_deg` of a better
 //!    one merge into it ([`merge`]); the rest are ranked by score.
 //!
 //! Output geometry (DESIGN.md section 2): `u, v` = midway between the two contacts in the original
-//! image; `position` = that pixel deprojected at the finger-tip depth `z_tip = min(min(z_top_L,
-//! z_top_R) + insertion_depth, min(z_bottom_L, z_bottom_R))`, where the fingers close; `z_top` =
+//! image; `position` = that pixel deprojected at the finger-tip depth `z_tip`, where the fingers
+//! close: the paper's `min(min(z_top_L, z_top_R) + insertion_depth, min(z_bottom_L, z_bottom_R))`,
+//! lowered where both fingers' footprints are free by up to `extra_insertion_depth` (to
+//! `tip_clearance` above what lies under them; see [`pairing`]) so that round objects are gripped
+//! at their widest, not above it; `z_top` =
 //! `max(z_top_L, z_top_R)`, the top of the convex portion both fingers grip; `angle` = the closing
 //! line in the original image from +u toward +v, in [0, pi); `object_width` = the distance between
 //! the contacts at `z_tip`; `opening_width` = the hand width used (the smallest supported one >=

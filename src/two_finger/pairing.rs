@@ -17,8 +17,14 @@
 //! done once whatever the number of widths, the paper's advantage over FGE), and the pair checked at
 //! that opening: each finger's free reach must cover the gap the snapped opening leaves plus the
 //! finger thickness.
+//!
+//! Last, the tips go deeper than the paper's `z_tip` where both fingers' footprints at that opening
+//! are free (`deepen`): down to `tip_clearance` above the nearest reading under either finger, at
+//! most `insertion_depth + extra_insertion_depth` below the highest reading under the palm. In
+//! simulation most two-finger failures were slips off round objects (potatoes, bananas) gripped
+//! above their widest point, where the surface faces up out of the friction cone.
 
-use super::edges::Edge;
+use super::edges::{Edge, Side};
 use super::params::TwoFingerParams;
 
 /// A one-finger insertion candidate: an edge that passed the interference check.
@@ -73,13 +79,24 @@ pub struct PairCounts {
     pub kept: usize,
 }
 
+/// One row of the rotated maps, as pairing reads it.
+#[derive(Clone, Copy, Debug)]
+pub struct RowMaps<'a> {
+    /// Depth (metres, `NaN` = no reading).
+    pub depth: &'a [f32],
+    /// Object mask.
+    pub object: &'a [bool],
+    /// Nearest obstacle over the finger's rows, column by column (the
+    /// [`vertical_min`](super::window::vertical_min) of the obstacle map): what a finger lowered
+    /// there would hit first.
+    pub under_finger: &'a [f32],
+}
+
 /// Pairs row `y`'s candidates (each list in increasing contact column), appending to `out`.
-/// `depth` and `object` are the row of the rotated map.
 #[allow(clippy::too_many_arguments)]
 pub fn pair_row(
     y: usize,
-    depth: &[f32],
-    object: &[bool],
+    row: RowMaps,
     lefts: &[SideCandidate],
     rights: &[SideCandidate],
     params: &TwoFingerParams,
@@ -96,6 +113,7 @@ pub fn pair_row(
         // Running max of the readings between the contacts, from the left top onward.
         let mut scanned = l.edge.near as usize;
         let mut deepest = f32::NEG_INFINITY;
+        let mut highest = f32::INFINITY;
         let deepest_allowed = l.edge.z_top + ins + tol; // no z_tip of this left candidate exceeds it
         for r in &rights[start..] {
             let cr = r.edge.contact();
@@ -104,7 +122,8 @@ pub fn pair_row(
             }
             let near_r = r.edge.near as usize;
             while scanned <= near_r {
-                deepest = deepest.max(depth[scanned]); // NaN (no reading) is skipped by max
+                deepest = deepest.max(row.depth[scanned]); // NaN (no reading) is skipped by max
+                highest = highest.min(row.under_finger[scanned]); // over the palm's rows too
                 scanned += 1;
             }
             if deepest > deepest_allowed {
@@ -118,35 +137,137 @@ pub fn pair_row(
             if z_tip <= z_top || convex_height < min_convex || deepest > z_tip + tol {
                 continue;
             }
-            let object_width = (cr - cl) as f64 * z_tip as f64 / cfg.focal;
+            let centre = ((cl + cr) * 0.5).round() as usize;
+            if !row.object[centre] || row.depth[centre].is_nan() {
+                continue;
+            }
+            let span = (cr - cl) as f64;
+            let object_width = span * z_tip as f64 / cfg.focal;
             if object_width < params.min_opening || object_width + params.clearance > params.max_opening {
                 continue;
             }
-            let centre = ((cl + cr) * 0.5).round() as usize;
-            if !object[centre] || depth[centre].is_nan() {
-                continue;
-            }
             counts.formed += 1;
-            let Some(opening) = params.snap_opening(object_width) else { continue };
-            // The gap each finger leaves at this opening plus its thickness, in samples at the nearer top.
-            let gap = (opening - object_width) / 2.0;
-            let samples = ((gap + params.finger_thickness) * cfg.focal / lt.min(rt) as f64).ceil() as u32;
-            if l.reach < samples || r.reach < samples {
-                continue;
-            }
+            let Some(fit) = fit_fingers(l, r, span, z_tip, params, cfg) else { continue };
+            let depths = TipDepths { paper: z_tip, bottom: z_bottom, top: highest.min(lt).min(rt) };
+            let fit = deepen(l, r, span, depths, fit, row.under_finger, params, cfg);
             counts.kept += 1;
             out.push(Pair {
                 row: y as u32,
                 left: cl,
                 right: cr,
                 z_top,
-                z_tip,
+                z_tip: fit.z_tip,
                 convex_height,
-                object_width,
-                opening,
+                object_width: fit.object_width,
+                opening: fit.opening,
                 linearity: super::score::pair_linearity(l.linearity, r.linearity),
             });
         }
+    }
+}
+
+/// Where a pair's fingers end up: tip depth, the object width there and the snapped opening.
+#[derive(Clone, Copy, Debug)]
+struct FingerFit {
+    z_tip: f32,
+    object_width: f64,
+    opening: f64,
+    /// Columns each finger occupies from its contact outward (the gap the opening leaves, plus the
+    /// finger's thickness), in samples.
+    columns: u32,
+}
+
+/// Snaps the opening for the pair's width at tip depth `z_tip` and checks that both fingers have
+/// room at it: each one's free reach must cover the gap the snapped opening leaves plus the finger
+/// thickness. `None` when the hand cannot open that far or a finger has no room.
+fn fit_fingers(
+    l: &SideCandidate,
+    r: &SideCandidate,
+    span: f64,
+    z_tip: f32,
+    params: &TwoFingerParams,
+    cfg: &PairConfig,
+) -> Option<FingerFit> {
+    let object_width = span * z_tip as f64 / cfg.focal;
+    let opening = params.snap_opening(object_width)?;
+    // The gap each finger leaves at this opening plus its thickness, in samples at the nearer top.
+    let gap = (opening - object_width) / 2.0;
+    let columns = ((gap + params.finger_thickness) * cfg.focal / l.edge.z_top.min(r.edge.z_top) as f64).ceil() as u32;
+    (l.reach >= columns && r.reach >= columns).then_some(FingerFit { z_tip, object_width, opening, columns })
+}
+
+/// The nearest reading under a finger occupying `columns` columns from `c`'s far column outward
+/// (`+inf` when it sees none: sensor shadow beside an object).
+fn nearest_under(under_finger: &[f32], c: &SideCandidate, columns: u32) -> f32 {
+    let far = c.edge.far as usize;
+    (0..columns as usize)
+        .filter_map(|n| match c.edge.side {
+            Side::Left => far.checked_sub(n),
+            Side::Right => Some(far + n),
+        })
+        .filter_map(|x| under_finger.get(x).copied())
+        .fold(f32::INFINITY, f32::min)
+}
+
+/// Depths (metres) that bound where a pair's finger tips may go.
+#[derive(Clone, Copy, Debug)]
+struct TipDepths {
+    /// The paper's tip depth: `insertion_depth` below the nearer edge top, at most the edges' bottom.
+    paper: f32,
+    /// The nearer of the edges' bottoms.
+    bottom: f32,
+    /// The highest reading under the palm between the contacts (over the fingers' rows), or the
+    /// nearer edge top if higher: where the palm behind the fingers would touch first.
+    top: f32,
+}
+
+/// Lowers the finger tips of a pair that fits at the paper's depth (`fit`) as far as both fingers'
+/// footprints allow: `tip_clearance` above the nearest reading under either finger and above the
+/// edges' bottoms, at most `insertion_depth + extra_insertion_depth` below the gripped portion's
+/// highest reading (the fingers' usable length: deeper, the palm lands on the object). A round
+/// object is widest near mid-height; tips above that press on a surface that faces up and out of
+/// the friction cone.
+///
+/// The object width grows with depth (same pixels, farther away), which may need the next opening;
+/// at that opening each finger covers more columns, whose nearest reading can only be nearer, so one
+/// re-check settles it. The pair keeps the paper's fit whenever the deeper one does not hold.
+#[allow(clippy::too_many_arguments)]
+fn deepen(
+    l: &SideCandidate,
+    r: &SideCandidate,
+    span: f64,
+    depths: TipDepths,
+    fit: FingerFit,
+    under_finger: &[f32],
+    params: &TwoFingerParams,
+    cfg: &PairConfig,
+) -> FingerFit {
+    if params.extra_insertion_depth <= 0.0 {
+        return fit;
+    }
+    let z_paper = depths.paper;
+    let deepest = depths.top + (params.insertion_depth + params.extra_insertion_depth) as f32;
+    let lowest_tip = |columns: u32| {
+        let under =
+            nearest_under(under_finger, l, columns).min(nearest_under(under_finger, r, columns)).min(depths.bottom);
+        (under - params.tip_clearance as f32).min(deepest)
+    };
+    let z_tip = lowest_tip(fit.columns);
+    if z_tip <= z_paper {
+        return fit;
+    }
+    let Some(deeper) = fit_fingers(l, r, span, z_tip, params, cfg) else { return fit };
+    if deeper.columns <= fit.columns {
+        return deeper;
+    }
+    // The wider opening's footprint: its nearest reading bounds the tip again.
+    let z_tip = lowest_tip(deeper.columns).min(z_tip);
+    if z_tip <= z_paper {
+        return fit;
+    }
+    match fit_fingers(l, r, span, z_tip, params, cfg) {
+        Some(again) if again.columns <= deeper.columns => again,
+        _ => fit,
     }
 }
 
@@ -170,17 +291,27 @@ mod tests {
         (depth, object, lefts, rights)
     }
 
+    /// The row's maps, with the depth itself as what a finger would hit.
+    fn maps<'a>(depth: &'a [f32], object: &'a [bool]) -> RowMaps<'a> {
+        RowMaps { depth, object, under_finger: depth }
+    }
+
     fn pairs(params: &TwoFingerParams) -> (Vec<Pair>, PairCounts) {
         let (depth, object, lefts, rights) = two_boxes();
         let cfg = PairConfig { focal: 380.0, max_span: 200.0 };
         let (mut out, mut counts) = (vec![], PairCounts::default());
-        pair_row(0, &depth, &object, &lefts, &rights, params, &cfg, &mut out, &mut counts);
+        pair_row(0, maps(&depth, &object), &lefts, &rights, params, &cfg, &mut out, &mut counts);
         (out, counts)
     }
 
     #[test]
     fn each_box_pairs_with_itself_and_never_across_the_gap() {
-        let p = TwoFingerParams { max_opening: 0.3, opening_widths: vec![], ..Default::default() };
+        let p = TwoFingerParams {
+            max_opening: 0.3,
+            opening_widths: vec![],
+            extra_insertion_depth: 0.0,
+            ..Default::default()
+        };
         let (out, counts) = pairs(&p);
         assert_eq!(out.len(), 2, "{out:?}");
         assert_eq!(counts, PairCounts { formed: 2, kept: 2 });
@@ -194,9 +325,11 @@ mod tests {
 
     #[test]
     fn opening_width_list_changes_only_the_snapped_opening() {
-        let one = TwoFingerParams { opening_widths: vec![0.085], ..Default::default() };
+        // At the paper's fixed depth (the deeper tips read the footprint, which depends on the opening).
+        let fixed = TwoFingerParams { extra_insertion_depth: 0.0, ..Default::default() };
+        let one = TwoFingerParams { opening_widths: vec![0.085], ..fixed.clone() };
         let many: Vec<f64> = (0..20).map(|i| 0.01 + 0.075 * (i as f64 + 1.0) / 20.0).collect();
-        let twenty = TwoFingerParams { opening_widths: many, ..Default::default() };
+        let twenty = TwoFingerParams { opening_widths: many, ..fixed };
         let (a, ca) = pairs(&one);
         let (b, cb) = pairs(&twenty);
         assert_eq!(ca, cb);
@@ -214,7 +347,7 @@ mod tests {
         let p = TwoFingerParams::default();
         let cfg = PairConfig { focal: 380.0, max_span: 200.0 };
         let (mut out, mut counts) = (vec![], PairCounts::default());
-        pair_row(0, &depth, &object, &lefts, &rights, &p, &cfg, &mut out, &mut counts);
+        pair_row(0, maps(&depth, &object), &lefts, &rights, &p, &cfg, &mut out, &mut counts);
         assert_eq!(counts, PairCounts { formed: 2, kept: 1 });
         assert_eq!(out[0].left, 39.5);
     }
@@ -229,11 +362,75 @@ mod tests {
         // 5 mm edges: below the 8 mm minimum convex height.
         let l = [cand(Side::Left, 5, 6, 0.795, 0.8)];
         let r = [cand(Side::Right, 25, 24, 0.795, 0.8)];
-        pair_row(0, &depth, &object, &l, &r, &p, &cfg, &mut out, &mut counts);
+        pair_row(0, maps(&depth, &object), &l, &r, &p, &cfg, &mut out, &mut counts);
         // Tops 20 mm apart: the fingers (15 mm insertion) cannot reach the lower one.
         let l = [cand(Side::Left, 5, 6, 0.74, 0.8)];
         let r = [cand(Side::Right, 25, 24, 0.76, 0.8)];
-        pair_row(0, &depth, &object, &l, &r, &p, &cfg, &mut out, &mut counts);
+        pair_row(0, maps(&depth, &object), &l, &r, &p, &cfg, &mut out, &mut counts);
         assert!(out.is_empty());
+    }
+
+    #[test]
+    fn tips_go_down_to_the_clearance_above_the_floor_within_the_extra_depth() {
+        // Boxes 40 mm tall on a floor at 0.8 m: the tips may go 15 + 20 mm below the 0.76 top, and the
+        // floor (4 mm clearance) allows 0.796: 0.795 wins.
+        let (out, _) = pairs(&TwoFingerParams { max_opening: 0.3, opening_widths: vec![], ..Default::default() });
+        assert_eq!(out.len(), 2);
+        assert!(out.iter().all(|p| (p.z_tip - 0.795).abs() < 1e-6), "{out:?}");
+        // The width is measured where the fingers close: 20 samples at 0.795 m.
+        assert!((out[0].object_width - 20.0 * 0.795f32 as f64 / 380.0).abs() < 1e-6);
+        // A larger allowance: the floor stops the tips 4 mm above it.
+        let p = TwoFingerParams {
+            extra_insertion_depth: 0.04,
+            max_opening: 0.3,
+            opening_widths: vec![],
+            ..Default::default()
+        };
+        let (out, _) = pairs(&p);
+        assert!(out.iter().all(|p| (p.z_tip - 0.796).abs() < 1e-6), "{out:?}");
+    }
+
+    #[test]
+    fn a_reading_under_one_finger_stops_both_tips_above_it() {
+        // A ledge 25 mm below the first box's top under its left finger (columns 4..=8).
+        let (mut depth, object, lefts, rights) = two_boxes();
+        depth[4..9].fill(0.785);
+        let p = TwoFingerParams { max_opening: 0.3, opening_widths: vec![], ..Default::default() };
+        let cfg = PairConfig { focal: 380.0, max_span: 200.0 };
+        let (mut out, mut counts) = (vec![], PairCounts::default());
+        pair_row(0, maps(&depth, &object), &lefts, &rights, &p, &cfg, &mut out, &mut counts);
+        assert_eq!(out.len(), 2);
+        assert!((out[0].z_tip - 0.781).abs() < 1e-6, "{:?}", out[0]);
+        assert!((out[1].z_tip - 0.795).abs() < 1e-6, "{:?}", out[1]);
+    }
+
+    #[test]
+    fn a_ledge_above_the_paper_depth_keeps_the_paper_depth() {
+        // A ledge 16 mm below the top (closer than 15 mm + 4 mm clearance): no deeper than 0.775.
+        let (mut depth, object, lefts, rights) = two_boxes();
+        depth[4..9].fill(0.776);
+        let p = TwoFingerParams::default();
+        let cfg = PairConfig { focal: 380.0, max_span: 200.0 };
+        let (mut out, mut counts) = (vec![], PairCounts::default());
+        pair_row(0, maps(&depth, &object), &lefts, &rights, &p, &cfg, &mut out, &mut counts);
+        assert!((out[0].z_tip - 0.775).abs() < 1e-6, "{:?}", out[0]);
+    }
+
+    #[test]
+    fn a_deeper_tip_that_needs_a_wider_opening_than_the_hand_has_keeps_the_paper_fit() {
+        // 38 samples of 2 mm-ish at 0.775 m is 77.5 mm: with 10 mm clearance it needs 87.5 mm > 85 mm
+        // at 0.775 already, so use a box that just fits at the paper depth and not deeper.
+        let mut depth = vec![0.8f32; 80];
+        depth[10..46].fill(0.76);
+        let object: Vec<bool> = depth.iter().map(|&z| z < 0.795).collect();
+        let l = [cand(Side::Left, 9, 10, 0.76, 0.8)];
+        let r = [cand(Side::Right, 46, 45, 0.76, 0.8)];
+        // 36 samples: 73.4 mm at 0.775 (opening 0.085 continuous max fits 83.4), 75.3 mm at 0.795.
+        let p = TwoFingerParams { opening_widths: vec![], max_opening: 0.084, ..Default::default() };
+        let cfg = PairConfig { focal: 380.0, max_span: 200.0 };
+        let (mut out, mut counts) = (vec![], PairCounts::default());
+        pair_row(0, maps(&depth, &object), &l, &r, &p, &cfg, &mut out, &mut counts);
+        assert_eq!(out.len(), 1);
+        assert!((out[0].z_tip - 0.775).abs() < 1e-6, "{:?}", out[0]);
     }
 }

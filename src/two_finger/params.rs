@@ -42,6 +42,16 @@ pub struct TwoFingerParams {
     /// How deep (metres) below the top of an edge the finger tips must go. Within the finger's
     /// footprint every reading must be deeper than `z_top + insertion_depth`. Default 0.015.
     pub insertion_depth: f64,
+    /// How much deeper (metres) than `insertion_depth` the finger tips may go where both fingers'
+    /// footprints are free: a round object (potato, banana) is widest at mid-height, and fingers
+    /// stopping above that press on a surface tilted upward, out of the friction cone, so it
+    /// slips. The tips go down to `tip_clearance` above the nearest reading under either finger,
+    /// at most this much below `z_top + insertion_depth`. 0 = the paper's fixed depth. Default 0.02
+    /// (with the default 15 mm insertion, 35 mm: within a 40 mm finger).
+    pub extra_insertion_depth: f64,
+    /// Gap (metres) kept between a finger tip and the nearest reading under it when the tips go deeper
+    /// than `insertion_depth` (sensor noise, quantisation, robot accuracy). Default 0.004.
+    pub tip_clearance: f64,
     /// Total extra opening (metres) beyond the object width, half on each side: the hand opens to at
     /// least `object_width + clearance`, and the free space checked for each finger starts
     /// `clearance / 2` outside the contact. Default 0.01.
@@ -72,6 +82,12 @@ pub struct TwoFingerParams {
     /// oblique contacts (noise, corners) are the commonest bad grasp, and proximity and height alone
     /// would rank a near noisy spike first.
     pub weight_linearity: f64,
+    /// Largest angle (degrees) between a contact edge, fitted over the finger's width, and the normal
+    /// to the closing line. A finger pressing on a surface more oblique than the friction cone
+    /// (`atan(mu)`: 27 deg for mu = 0.5, 31 deg for 0.6) pushes the object sideways out of the grip;
+    /// such sides are no candidates. The linearity's squareness term still prefers the squarer of
+    /// the rest. Default 20 (margin for the fit's noise); 90 = no limit, as in the paper.
+    pub max_contact_angle_deg: f64,
     /// Residual (metres, rms of the contact edge about its fitted line) at which an edge's
     /// straightness drops to 1/2. Default 0.002.
     pub linearity_tolerance: f64,
@@ -95,6 +111,8 @@ impl Default for TwoFingerParams {
             finger_width: 0.02,
             finger_thickness: 0.01,
             insertion_depth: 0.015,
+            extra_insertion_depth: 0.02,
+            tip_clearance: 0.004,
             clearance: 0.01,
             min_opening: 0.008,
             max_opening: 0.085,
@@ -105,6 +123,7 @@ impl Default for TwoFingerParams {
             weight_proximity: 1.0,
             weight_height: 1.0,
             weight_linearity: 2.0,
+            max_contact_angle_deg: 20.0,
             linearity_tolerance: 0.002,
             working_resolution: 0.002,
             max_candidates: 1000,
@@ -144,7 +163,7 @@ impl TwoFingerParams {
 }
 
 /// Names of the numeric fields reachable by [`Tunable::get`] / [`Tunable::set`].
-const SCALARS: [&str; 20] = [
+const SCALARS: [&str; 23] = [
     "angle_step_deg",
     "edge_threshold",
     "edge_settle",
@@ -152,6 +171,8 @@ const SCALARS: [&str; 20] = [
     "finger_width",
     "finger_thickness",
     "insertion_depth",
+    "extra_insertion_depth",
+    "tip_clearance",
     "clearance",
     "min_opening",
     "max_opening",
@@ -161,6 +182,7 @@ const SCALARS: [&str; 20] = [
     "weight_proximity",
     "weight_height",
     "weight_linearity",
+    "max_contact_angle_deg",
     "linearity_tolerance",
     "working_resolution",
     "max_candidates",
@@ -178,6 +200,8 @@ impl TwoFingerParams {
             "finger_width" => &mut self.finger_width,
             "finger_thickness" => &mut self.finger_thickness,
             "insertion_depth" => &mut self.insertion_depth,
+            "extra_insertion_depth" => &mut self.extra_insertion_depth,
+            "tip_clearance" => &mut self.tip_clearance,
             "clearance" => &mut self.clearance,
             "min_opening" => &mut self.min_opening,
             "max_opening" => &mut self.max_opening,
@@ -187,6 +211,7 @@ impl TwoFingerParams {
             "weight_proximity" => &mut self.weight_proximity,
             "weight_height" => &mut self.weight_height,
             "weight_linearity" => &mut self.weight_linearity,
+            "max_contact_angle_deg" => &mut self.max_contact_angle_deg,
             "linearity_tolerance" => &mut self.linearity_tolerance,
             "working_resolution" => &mut self.working_resolution,
             _ => return None,
@@ -218,6 +243,14 @@ impl Tunable for TwoFingerParams {
             ParamSpec::float("edge_settle", 0.001, 0.012, "m", "search distance for an edge's top and bottom"),
             ParamSpec::float("max_hole", 0.0, 0.02, "m", "longest hole an edge may bridge"),
             ParamSpec::float("insertion_depth", 0.005, 0.04, "m", "finger-tip depth below the edge top"),
+            ParamSpec::float(
+                "extra_insertion_depth",
+                0.0,
+                0.04,
+                "m",
+                "how much deeper the tips may go where the fingers are free",
+            ),
+            ParamSpec::float("tip_clearance", 0.001, 0.015, "m", "gap kept above the nearest reading under a tip"),
             ParamSpec::float("clearance", 0.0, 0.03, "m", "extra opening beyond the object width"),
             ParamSpec::float("min_convex_height", 0.002, 0.03, "m", "minimum convex-portion height"),
             ParamSpec::float("merge_radius", 0.002, 0.03, "m", "distance below which grasps merge"),
@@ -225,6 +258,7 @@ impl Tunable for TwoFingerParams {
             ParamSpec::float("weight_proximity", 0.0, 4.0, "", "score weight of nearness to the camera"),
             ParamSpec::float("weight_height", 0.0, 4.0, "", "score weight of convex-portion height"),
             ParamSpec::float("weight_linearity", 0.0, 4.0, "", "score weight of contact-edge linearity"),
+            ParamSpec::float("max_contact_angle_deg", 5.0, 90.0, "deg", "most oblique contact edge a finger takes"),
             ParamSpec::log_float("linearity_tolerance", 0.0005, 0.01, "m", "edge residual halving straightness"),
             ParamSpec::float("working_resolution", 0.001, 0.004, "m", "size of one working-grid sample"),
         ]
@@ -261,6 +295,8 @@ impl Tunable for TwoFingerParams {
         check_range(t, "finger_width", self.finger_width, 1e-4, 0.2)?;
         check_range(t, "finger_thickness", self.finger_thickness, 1e-4, 0.1)?;
         check_range(t, "insertion_depth", self.insertion_depth, 1e-4, 0.2)?;
+        check_range(t, "extra_insertion_depth", self.extra_insertion_depth, 0.0, 0.2)?;
+        check_range(t, "tip_clearance", self.tip_clearance, 0.0, 0.1)?;
         check_range(t, "clearance", self.clearance, 0.0, 0.1)?;
         check_range(t, "min_opening", self.min_opening, 0.0, 1.0)?;
         check_range(t, "max_opening", self.max_opening, 1e-3, 1.0)?;
@@ -291,6 +327,7 @@ impl Tunable for TwoFingerParams {
         if self.weight_proximity + self.weight_height + self.weight_linearity <= 0.0 {
             return Err(Error::param(Self::key("weight_proximity"), "the three score weights must not all be zero"));
         }
+        check_range(t, "max_contact_angle_deg", self.max_contact_angle_deg, 0.0, 90.0)?;
         check_range(t, "linearity_tolerance", self.linearity_tolerance, 1e-5, 0.1)?;
         check_range(t, "working_resolution", self.working_resolution, 0.0, 0.05)?;
         check_range(t, "max_candidates", self.max_candidates as f64, 1.0, 1e7)?;

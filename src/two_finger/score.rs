@@ -62,9 +62,21 @@ impl RowEdges {
     }
 }
 
-/// The linearity of one side's contact edge, in [0, 1] (see the module docs), and the outermost far
-/// column of that edge over the finger's rows: a finger as wide as those rows first touches the
-/// object where it sticks out farthest, so that is where its free space starts.
+/// What [`side_linearity`] measured of one side's contact edge over the finger's rows.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct SideFit {
+    /// Linearity in [0, 1] (see the module docs).
+    pub linearity: f32,
+    /// The outermost far column of the edge over the finger's rows: a finger as wide as those rows
+    /// first touches the object where it sticks out farthest, so that is where its free space starts.
+    pub outermost: u32,
+    /// Angle (radians, >= 0) between the fitted edge and the normal to the closing line: how
+    /// obliquely the finger pushes. 0 when fewer than two rows have the edge.
+    pub obliqueness: f32,
+}
+
+/// Fits one side's contact edge over the finger's rows: its linearity, outermost column and
+/// obliqueness ([`SideFit`]).
 ///
 /// `half_width` = the finger's rows on each side of row `y`; `search` = how far (samples) from the
 /// contact a neighbouring row's edge may be to count as the same edge; `metres_per_sample` converts
@@ -77,7 +89,7 @@ pub fn side_linearity(
     search: f32,
     metres_per_sample: f32,
     tolerance: f32,
-) -> (f32, u32) {
+) -> SideFit {
     let c = edge.contact();
     let mut outermost = edge.far;
     let (y0, y1) = (y.saturating_sub(half_width), (y + half_width).min(rows.rows() - 1));
@@ -116,7 +128,7 @@ pub fn side_linearity(
     }
     let coverage = n / (2 * half_width + 1) as f32;
     if n < 2.0 {
-        return (coverage, outermost);
+        return SideFit { linearity: coverage, outermost, obliqueness: 0.0 };
     }
     let vt = stt - st * st / n;
     let vx = (sxx - sx * sx / n).max(0.0);
@@ -125,7 +137,8 @@ pub fn side_linearity(
     let rms = (residual_ss / n).sqrt() * metres_per_sample;
     let straightness = 1.0 / (1.0 + (rms / tolerance).powi(2));
     let squareness = 1.0 / (1.0 + slope * slope);
-    (coverage * straightness * squareness, outermost)
+    // Rows and columns of the rotated grid are the same size, so the slope is the tangent.
+    SideFit { linearity: coverage * straightness * squareness, outermost, obliqueness: slope.abs().atan() }
 }
 
 /// The pair's linearity from its two sides': their geometric mean.
@@ -201,9 +214,10 @@ mod tests {
     fn a_straight_square_edge_has_linearity_one() {
         let rows = rows_with_left_edges(&[Some(10); 7]);
         let e = rows.row(3)[0];
-        let (l, outer) = side_linearity(&rows, 3, &e, 3, 3.0, 0.002, 0.002);
-        assert_eq!(outer, 10);
-        assert!((l - 1.0).abs() < 1e-6, "{l}");
+        let fit = side_linearity(&rows, 3, &e, 3, 3.0, 0.002, 0.002);
+        assert_eq!(fit.outermost, 10);
+        assert_eq!(fit.obliqueness, 0.0);
+        assert!((fit.linearity - 1.0).abs() < 1e-6, "{fit:?}");
     }
 
     #[test]
@@ -211,16 +225,18 @@ mod tests {
         let straight = rows_with_left_edges(&[Some(10); 7]);
         let e = straight.row(3)[0];
         let oblique = rows_with_left_edges(&[7, 8, 9, 10, 11, 12, 13].map(Some));
-        let (l, outer) = side_linearity(&oblique, 3, &oblique.row(3)[0], 3, 3.5, 0.002, 0.002);
-        assert_eq!(outer, 7, "the finger touches first where the edge sticks out most");
-        assert!((l - 0.5).abs() < 1e-5, "45 degrees off square: cos^2 = 1/2, got {l}");
+        let fit = side_linearity(&oblique, 3, &oblique.row(3)[0], 3, 3.5, 0.002, 0.002);
+        assert_eq!(fit.outermost, 7, "the finger touches first where the edge sticks out most");
+        assert!((fit.linearity - 0.5).abs() < 1e-5, "45 degrees off square: cos^2 = 1/2, got {fit:?}");
+        assert!((fit.obliqueness - std::f32::consts::FRAC_PI_4).abs() < 1e-5, "{fit:?}");
         let ragged = rows_with_left_edges(&[10, 12, 10, 12, 10, 12, 10].map(Some));
-        let (l, _) = side_linearity(&ragged, 3, &ragged.row(3)[0], 3, 3.0, 0.002, 0.002);
+        let l = side_linearity(&ragged, 3, &ragged.row(3)[0], 3, 3.0, 0.002, 0.002).linearity;
         assert!(l < 0.7, "{l}");
         let short = rows_with_left_edges(&[None, None, None, Some(10), Some(10), Some(10), Some(10)]);
-        let (l, _) = side_linearity(&short, 3, &short.row(3)[0], 3, 3.0, 0.002, 0.002);
+        let l = side_linearity(&short, 3, &short.row(3)[0], 3, 3.0, 0.002, 0.002).linearity;
         assert!((l - 4.0 / 7.0).abs() < 1e-6, "coverage 4 of 7 rows: {l}");
-        assert_eq!(side_linearity(&straight, 3, &e, 0, 3.0, 0.002, 0.002), (1.0, 10), "one row: coverage only");
+        let one_row = side_linearity(&straight, 3, &e, 0, 3.0, 0.002, 0.002);
+        assert_eq!(one_row, SideFit { linearity: 1.0, outermost: 10, obliqueness: 0.0 }, "one row: coverage only");
     }
 
     #[test]
