@@ -7,6 +7,7 @@ use std::f64::consts::PI;
 use grasptune::depth::{DepthMap, Intrinsics, Mask};
 use grasptune::grasp::TwoFingerGrasp;
 use grasptune::params::Tunable;
+use grasptune::sim::judge::{judge_two_finger, JudgeParams, Verdict};
 use grasptune::sim::{render, Camera, Scene};
 use grasptune::two_finger::{detect, TwoFingerDetection, TwoFingerParams};
 use grasptune::Error;
@@ -109,6 +110,25 @@ fn lying_cylinder_is_gripped_across_its_diameter() {
     assert!((best.object_width - 0.03).abs() < 0.005, "{best:?}");
     assert!(best.opening_width >= 0.03);
     assert!(world_xy(best).0.abs() < 0.004, "{best:?}");
+}
+
+#[test]
+fn tips_go_below_a_lying_cylinders_axis_where_the_paper_depth_stays_above_it() {
+    // Radius 30 mm: axis (widest point) 0.77 m from the camera, floor at 0.8 m.
+    let scene = Scene::new().with_floor().with_lying_cylinder(1, [0.0, 0.0], 0.03, 0.12, 0.0);
+    let deep = TwoFingerParams::default();
+    let (_, found) = detect_scene(&scene, &deep);
+    let best = found.grasps.first().expect("a grasp on the cylinder");
+    let tip = best.position[2];
+    // Down to 4 mm above the floor, at most 15 + 20 mm below the cylinder's top (0.74 m).
+    assert!(tip > 0.77 && tip <= 0.775 + 1e-5, "{best:?}");
+    let judge = JudgeParams::default();
+    assert_eq!(judge_two_finger(best, &scene, &camera(), &judge), Verdict::success(1), "{best:?}");
+    // The paper's fixed depth: 15 mm below the edge's top, above the axis.
+    let paper = TwoFingerParams { extra_insertion_depth: 0.0, ..deep };
+    let (_, found) = detect_scene(&scene, &paper);
+    let best = found.grasps.first().expect("a grasp on the cylinder");
+    assert!(best.position[2] < 0.77, "{best:?}");
 }
 
 #[test]
