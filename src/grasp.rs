@@ -44,6 +44,14 @@ pub struct ScoreParts {
     pub height: f64,
     /// Linearity, in [0, 1].
     pub linearity: f64,
+    /// Exposure of the gripped surface, in [0, 1]: the fraction of its outline that steps down to
+    /// what lies beyond (1 = nothing lies on it or stands taller beside it).
+    #[serde(default = "fully_exposed")]
+    pub exposure: f64,
+}
+
+fn fully_exposed() -> f64 {
+    1.0
 }
 
 /// A suction grasp. Field names and units are the output contract.

@@ -56,12 +56,12 @@ fn assert_sane(g: &TwoFingerGrasp) {
     for x in [g.u, g.v, g.score, g.angle, g.opening_width, g.convex_height, g.linearity, g.object_width, g.z_top]
         .iter()
         .chain(&g.position)
-        .chain(&[p.proximity, p.height, p.linearity])
+        .chain(&[p.proximity, p.height, p.linearity, p.exposure])
     {
         assert!(x.is_finite(), "non-finite field in {g:?}");
     }
     assert!((0.0..PI).contains(&g.angle), "{g:?}");
-    for part in [g.score, p.proximity, p.height, p.linearity] {
+    for part in [g.score, p.proximity, p.height, p.linearity, p.exposure] {
         assert!((0.0..=1.0).contains(&part), "{g:?}");
     }
 }
@@ -230,7 +230,13 @@ fn bad_parameters_are_refused_naming_the_key() {
         param_error_name(&TwoFingerParams { opening_widths: vec![0.2], ..d.clone() }),
         "two_finger.opening_widths[0]"
     );
-    let zero = TwoFingerParams { weight_proximity: 0.0, weight_height: 0.0, weight_linearity: 0.0, ..d.clone() };
+    let zero = TwoFingerParams {
+        weight_proximity: 0.0,
+        weight_height: 0.0,
+        weight_linearity: 0.0,
+        weight_exposure: 0.0,
+        ..d.clone()
+    };
     assert!(zero.validate().is_err());
     // detect refuses them too, before touching the data.
     let depth = DepthMap::filled(640, 480, 0.8).unwrap();

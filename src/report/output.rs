@@ -83,6 +83,7 @@ impl CsvRow for TwoFingerGrasp {
             "proximity_part",
             "height_part",
             "linearity_part",
+            "exposure_part",
         ]
     }
     fn row(&self) -> Vec<String> {
@@ -105,6 +106,7 @@ impl CsvRow for TwoFingerGrasp {
                 p.proximity,
                 p.height,
                 p.linearity,
+                p.exposure,
             ]
             .map(f),
         );

@@ -22,7 +22,9 @@
 //!    `max_contact_angle_deg` is dropped (the finger would push the object out sideways) ([`score`]);
 //!    left and right candidates on one row pair up into grasps ([`pairing`]).
 //! 4. **Priority ordering.** Each candidate's normalised proximity (nearness of its top to the camera
-//!    among the frame's candidates), convex height (1 from twice the insertion depth up) and linearity make
+//!    among the frame's candidates), convex height (1 from twice the insertion depth up), linearity
+//!    and the exposure of the surface it grips (how much of that surface's outline is not under
+//!    something nearer, [`exposure`]: not the paper's, it keeps pinned objects down the list) make
 //!    a weighted mean, the score; candidates within `merge_radius` and `merge_angle_deg` of a better
 //!    one merge into it ([`merge`]); the rest are ranked by score.
 //!
@@ -41,6 +43,7 @@
 
 pub mod angle;
 pub mod edges;
+pub mod exposure;
 pub mod insertion;
 pub mod merge;
 pub mod pairing;
@@ -62,6 +65,7 @@ use crate::grasp::{ScoreParts, TwoFingerGrasp};
 use crate::params::Tunable;
 use angle::{process_angle, AngleGrasp, AngleWorkspace, FrameGeometry, ObjectPixels};
 use edges::EdgeConfig;
+use exposure::Exposure;
 use insertion::FingerFootprint;
 use pairing::PairConfig;
 use pool::WorkingGrid;
@@ -182,16 +186,23 @@ pub fn detect(
     // Priority ordering: normalise, score, merge, rank.
     // A convex portion twice the insertion depth grips the whole finger depth with as much again to spare.
     let norm = Normaliser::new(raw.iter().map(|g| g.pair.z_top as f64), 2.0 * params.insertion_depth);
-    let weights = [params.weight_proximity, params.weight_height, params.weight_linearity];
+    let weights = [params.weight_proximity, params.weight_height, params.weight_linearity, params.weight_exposure];
+    let surfaces = if params.weight_exposure > 0.0 {
+        Exposure::measure(&grid.depth, grid.width, grid.height, params.edge_threshold as f32)
+    } else {
+        Exposure::default()
+    };
     let scored: Vec<(f64, ScoreParts)> = raw
         .iter()
         .map(|g| {
+            let (i, j) = grid.from_original(g.u, g.v);
             let parts = ScoreParts {
                 proximity: norm.proximity(g.pair.z_top as f64),
                 height: norm.height(g.pair.convex_height as f64),
                 linearity: g.pair.linearity as f64,
+                exposure: if params.weight_exposure > 0.0 { surfaces.at(i, j) as f64 } else { 1.0 },
             };
-            (weighted_score([parts.proximity, parts.height, parts.linearity], weights), parts)
+            (weighted_score([parts.proximity, parts.height, parts.linearity, parts.exposure], weights), parts)
         })
         .collect();
     let mut order: Vec<usize> = (0..raw.len()).collect();
@@ -250,7 +261,7 @@ fn all_finite(g: &TwoFingerGrasp) -> bool {
     [g.u, g.v, g.score, g.angle, g.opening_width, g.convex_height, g.linearity, g.object_width, g.z_top]
         .iter()
         .chain(&g.position)
-        .chain(&[p.proximity, p.height, p.linearity])
+        .chain(&[p.proximity, p.height, p.linearity, p.exposure])
         .all(|x| x.is_finite())
 }
 

@@ -82,6 +82,12 @@ pub struct TwoFingerParams {
     /// oblique contacts (noise, corners) are the commonest bad grasp, and proximity and height alone
     /// would rank a near noisy spike first.
     pub weight_linearity: f64,
+    /// Weight of the gripped surface's exposure in the score (see
+    /// [`exposure`](super::exposure)): an object with another lying on it is pinned. Default 0, the
+    /// paper's three metrics only (and the surfaces are not labelled): on simulated piles a weight of
+    /// 2 moved nugget and potato clearing by about a point and cost banana five, so it is left to the
+    /// tuner (range 0-4).
+    pub weight_exposure: f64,
     /// Largest angle (degrees) between a contact edge, fitted over the finger's width, and the normal
     /// to the closing line. A finger pressing on a surface more oblique than the friction cone
     /// (`atan(mu)`: 27 deg for mu = 0.5, 31 deg for 0.6) pushes the object sideways out of the grip;
@@ -123,6 +129,7 @@ impl Default for TwoFingerParams {
             weight_proximity: 1.0,
             weight_height: 1.0,
             weight_linearity: 2.0,
+            weight_exposure: 0.0,
             max_contact_angle_deg: 20.0,
             linearity_tolerance: 0.002,
             working_resolution: 0.002,
@@ -163,7 +170,7 @@ impl TwoFingerParams {
 }
 
 /// Names of the numeric fields reachable by [`Tunable::get`] / [`Tunable::set`].
-const SCALARS: [&str; 23] = [
+const SCALARS: [&str; 24] = [
     "angle_step_deg",
     "edge_threshold",
     "edge_settle",
@@ -182,6 +189,7 @@ const SCALARS: [&str; 23] = [
     "weight_proximity",
     "weight_height",
     "weight_linearity",
+    "weight_exposure",
     "max_contact_angle_deg",
     "linearity_tolerance",
     "working_resolution",
@@ -211,6 +219,7 @@ impl TwoFingerParams {
             "weight_proximity" => &mut self.weight_proximity,
             "weight_height" => &mut self.weight_height,
             "weight_linearity" => &mut self.weight_linearity,
+            "weight_exposure" => &mut self.weight_exposure,
             "max_contact_angle_deg" => &mut self.max_contact_angle_deg,
             "linearity_tolerance" => &mut self.linearity_tolerance,
             "working_resolution" => &mut self.working_resolution,
@@ -258,6 +267,7 @@ impl Tunable for TwoFingerParams {
             ParamSpec::float("weight_proximity", 0.0, 4.0, "", "score weight of nearness to the camera"),
             ParamSpec::float("weight_height", 0.0, 4.0, "", "score weight of convex-portion height"),
             ParamSpec::float("weight_linearity", 0.0, 4.0, "", "score weight of contact-edge linearity"),
+            ParamSpec::float("weight_exposure", 0.0, 4.0, "", "score weight of the gripped surface's exposure"),
             ParamSpec::float("max_contact_angle_deg", 5.0, 90.0, "deg", "most oblique contact edge a finger takes"),
             ParamSpec::log_float("linearity_tolerance", 0.0005, 0.01, "m", "edge residual halving straightness"),
             ParamSpec::float("working_resolution", 0.001, 0.004, "m", "size of one working-grid sample"),
@@ -324,8 +334,9 @@ impl Tunable for TwoFingerParams {
         check_range(t, "weight_proximity", self.weight_proximity, 0.0, 100.0)?;
         check_range(t, "weight_height", self.weight_height, 0.0, 100.0)?;
         check_range(t, "weight_linearity", self.weight_linearity, 0.0, 100.0)?;
-        if self.weight_proximity + self.weight_height + self.weight_linearity <= 0.0 {
-            return Err(Error::param(Self::key("weight_proximity"), "the three score weights must not all be zero"));
+        check_range(t, "weight_exposure", self.weight_exposure, 0.0, 100.0)?;
+        if self.weight_proximity + self.weight_height + self.weight_linearity + self.weight_exposure <= 0.0 {
+            return Err(Error::param(Self::key("weight_proximity"), "the four score weights must not all be zero"));
         }
         check_range(t, "max_contact_angle_deg", self.max_contact_angle_deg, 0.0, 90.0)?;
         check_range(t, "linearity_tolerance", self.linearity_tolerance, 1e-5, 0.1)?;

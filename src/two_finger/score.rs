@@ -1,4 +1,5 @@
-//! Graspability metrics and the score (paper section 3.4): proximity, convex height, linearity.
+//! Graspability metrics and the score (paper section 3.4): proximity, convex height, linearity
+//! (and the exposure of [`exposure`](super::exposure), which is not the paper's).
 //!
 //! Linearity of the gripped portion: a finger presses on the object along its whole width, so the
 //! contact edge should be present, straight and square to the closing line over the rows the finger
@@ -12,7 +13,7 @@
 //!   the closing line are also parallel, so this covers parallelism.
 //!
 //! A side's linearity is the product of the three; a pair's is the geometric mean of its two sides.
-//! The score is the weighted mean of the three normalised metrics (see [`Normaliser`]), in [0, 1].
+//! The score is the weighted mean of the normalised metrics (see [`Normaliser`]), in [0, 1].
 
 use super::edges::{row_edges, Edge, EdgeConfig, Side};
 
@@ -187,7 +188,7 @@ impl Normaliser {
 }
 
 /// The weighted mean of the normalised parts (weights >= 0, not all zero: checked by validation).
-pub fn weighted_score(parts: [f64; 3], weights: [f64; 3]) -> f64 {
+pub fn weighted_score<const N: usize>(parts: [f64; N], weights: [f64; N]) -> f64 {
     let total: f64 = weights.iter().sum();
     parts.iter().zip(&weights).map(|(p, w)| p * w).sum::<f64>() / total
 }

@@ -1,0 +1,217 @@
+//! Which surfaces lie on top of the pile: the exposure metric of the score.
+//!
+//! An object with another lying across it is pinned: lifting it drags or jams the other, and a bin
+//! picker must take the one on top first. The paper's proximity (how near the gripped portion is to
+//! the camera) does not see this: the free half of a banana lying half under another is as near as
+//! anything in the bin.
+//!
+//! The working grid is split into smooth surfaces: 4-connected samples whose depths differ by less
+//! than `step` (the edge threshold: a smaller step within a surface, a larger one is an edge). Each
+//! step across a surface's border to another surface goes either down (to the floor or a lower
+//! object: this surface overhangs it) or up (something nearer borders it: it lies on this surface,
+//! or stands beside it and is taller). A surface's exposure is the fraction of its border steps that
+//! go down: 1 for an object on top of the pile, less the more of its outline disappears under
+//! others. One view cannot tell "lies on" from "stands taller beside"; both count, so the estimator
+//! prefers what is locally on top. Holes (no reading) are no border step either way.
+
+/// Surface labels of a working grid and each surface's exposure.
+#[derive(Clone, Debug, Default)]
+pub struct Exposure {
+    width: usize,
+    height: usize,
+    /// Surface of each sample, 1.. (0 = no reading).
+    labels: Vec<u32>,
+    /// Exposure of surface `l` at index `l` (index 0 unused), in [0, 1].
+    exposure: Vec<f32>,
+}
+
+impl Exposure {
+    /// Labels the smooth surfaces of the working grid's `depth` (`w x h`, `NaN` = no reading;
+    /// samples joined when their depths differ by less than `step` metres) and measures each one's
+    /// exposure.
+    pub fn measure(depth: &[f32], w: usize, h: usize, step: f32) -> Self {
+        let labels = label_surfaces(depth, w, h, step);
+        let count = labels.iter().copied().max().unwrap_or(0) as usize;
+        let (mut up, mut border) = (vec![0u32; count + 1], vec![0u32; count + 1]);
+        // Each neighbouring pair once (right and down), counted for both of its surfaces.
+        let mut count_step = |a: usize, b: usize| {
+            let (la, lb) = (labels[a] as usize, labels[b] as usize);
+            if la == 0 || lb == 0 || la == lb {
+                return;
+            }
+            border[la] += 1;
+            border[lb] += 1;
+            if depth[b] < depth[a] {
+                up[la] += 1; // b is nearer the camera: it borders a from above
+            } else {
+                up[lb] += 1;
+            }
+        };
+        for y in 0..h {
+            for x in 0..w {
+                let i = y * w + x;
+                if x + 1 < w {
+                    count_step(i, i + 1);
+                }
+                if y + 1 < h {
+                    count_step(i, i + w);
+                }
+            }
+        }
+        let exposure =
+            up.iter().zip(&border).map(|(&u, &b)| if b == 0 { 1.0 } else { 1.0 - u as f32 / b as f32 }).collect();
+        Exposure { width: w, height: h, labels, exposure }
+    }
+
+    /// Exposure of the surface at working-grid sample `(i, j)` (fractional, rounded); where that
+    /// sample has no reading, of the first labelled sample among its 8 neighbours; 1 (no evidence of
+    /// anything on top) when there is none.
+    pub fn at(&self, i: f64, j: f64) -> f32 {
+        let (x, y) = (i.round() as i64, j.round() as i64);
+        let offsets = [(0, 0), (-1, 0), (1, 0), (0, -1), (0, 1), (-1, -1), (1, -1), (-1, 1), (1, 1)];
+        for (dx, dy) in offsets {
+            let (u, v) = (x + dx, y + dy);
+            if u < 0 || v < 0 || u as usize >= self.width || v as usize >= self.height {
+                continue;
+            }
+            let label = self.labels[v as usize * self.width + u as usize];
+            if label != 0 {
+                return self.exposure[label as usize];
+            }
+        }
+        1.0
+    }
+}
+
+/// 4-connected smooth surfaces of `depth` (`width x height`, `NaN` = no reading): neighbours with
+/// readings whose depths differ by less than `step` share a label, 1.. in raster order of their
+/// first sample; 0 = no reading.
+pub fn label_surfaces(depth: &[f32], width: usize, height: usize, step: f32) -> Vec<u32> {
+    let mut labels = vec![0u32; depth.len()];
+    let mut stack: Vec<usize> = Vec::new();
+    let mut next = 0u32;
+    for start in 0..depth.len() {
+        if depth[start].is_nan() || labels[start] != 0 {
+            continue;
+        }
+        next += 1;
+        labels[start] = next;
+        stack.push(start);
+        while let Some(i) = stack.pop() {
+            let (x, y) = (i % width, i / width);
+            let neighbours = [
+                (y > 0).then(|| i - width),
+                (x > 0).then(|| i - 1),
+                (x + 1 < width).then(|| i + 1),
+                (y + 1 < height).then(|| i + width),
+            ];
+            for q in neighbours.into_iter().flatten() {
+                // NaN fails the comparison: holes join nothing.
+                if labels[q] == 0 && (depth[q] - depth[i]).abs() < step {
+                    labels[q] = next;
+                    stack.push(q);
+                }
+            }
+        }
+    }
+    labels
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A 20 x 12 floor at 0.8 m; a "lower" object (0.76 m) at x 2..14, and an "upper" one (0.72 m)
+    /// lying across its right part at x 10..18, rows 3..9.
+    fn pile() -> Vec<f32> {
+        let (w, h) = (20, 12);
+        let mut d = vec![0.8f32; w * h];
+        for y in 2..10 {
+            for x in 2..14 {
+                d[y * w + x] = 0.76;
+            }
+        }
+        for y in 3..9 {
+            for x in 10..18 {
+                d[y * w + x] = 0.72;
+            }
+        }
+        d
+    }
+
+    #[test]
+    fn the_object_on_top_is_fully_exposed_and_the_one_under_it_partly() {
+        let e = Exposure::measure(&pile(), 20, 12, 0.004);
+        assert_eq!(e.at(15.0, 5.0), 1.0, "upper object");
+        // Lower object's border: down to the floor along rows 2 and 9 (12 + 12), column 2 (8) and
+        // column 13 at rows 2 and 9 (2); up to the upper object from column 9 at rows 3..9 (6) and
+        // from rows 2 and 9 at columns 10..14 (4 + 4).
+        let lower = e.at(4.0, 5.0);
+        let (up, border) = (14.0, 34.0 + 14.0);
+        assert!((lower - (1.0 - up / border)).abs() < 1e-6, "{lower}");
+        assert!(e.at(0.0, 0.0) < 0.01, "the floor is bordered by objects from above");
+    }
+
+    #[test]
+    fn holes_are_no_border_and_unlabelled_samples_take_a_neighbours_surface() {
+        let mut d = pile();
+        // A hole ring between the lower and the upper object: the lower one no longer "sees" it.
+        for y in 2..10 {
+            d[y * 20 + 9] = f32::NAN;
+        }
+        for x in 9..14 {
+            d[2 * 20 + x] = f32::NAN;
+            d[9 * 20 + x] = f32::NAN;
+        }
+        for y in 3..9 {
+            for x in 10..14 {
+                d[y * 20 + x] = 0.72;
+            }
+        }
+        let e = Exposure::measure(&d, 20, 12, 0.004);
+        assert_eq!(e.at(4.0, 5.0), 1.0);
+        assert_eq!(e.at(9.0, 5.0), e.at(8.0, 5.0), "a hole sample takes its neighbour's surface");
+    }
+
+    #[test]
+    fn surfaces_match_a_brute_force_union_of_close_neighbours() {
+        use rand::{Rng, SeedableRng};
+        let mut rng = rand::rngs::StdRng::seed_from_u64(7);
+        for _ in 0..20 {
+            let (w, h) = (rng.random_range(1..12), rng.random_range(1..12));
+            let d: Vec<f32> = (0..w * h)
+                .map(|_| if rng.random_bool(0.1) { f32::NAN } else { 0.7 + 0.002 * rng.random_range(0..6) as f32 })
+                .collect();
+            let labels = label_surfaces(&d, w, h, 0.005);
+            // Reference: repeat "merge neighbours closer than the step" until nothing changes.
+            let mut reference: Vec<usize> = (0..w * h).collect();
+            loop {
+                let mut changed = false;
+                for i in 0..w * h {
+                    let (x, y) = (i % w, i / w);
+                    for q in [(x + 1 < w).then(|| i + 1), (y + 1 < h).then(|| i + w)].into_iter().flatten() {
+                        if (d[q] - d[i]).abs() < 0.005 {
+                            let m = reference[i].min(reference[q]);
+                            if reference[i] != m || reference[q] != m {
+                                reference[i] = m;
+                                reference[q] = m;
+                                changed = true;
+                            }
+                        }
+                    }
+                }
+                if !changed {
+                    break;
+                }
+            }
+            for i in 0..w * h {
+                assert_eq!(labels[i] == 0, d[i].is_nan());
+                for j in 0..w * h {
+                    if labels[i] != 0 && labels[j] != 0 {
+                        assert_eq!(labels[i] == labels[j], reference[i] == reference[j], "{i} {j}");
+                    }
+                }
+            }
+        }
+    }
+}
