@@ -3,12 +3,13 @@
 //! sizes (the cost per pixel must not depend on them: integral images).
 
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion};
+use std::hash::{DefaultHasher, Hash, Hasher};
 use std::hint::black_box;
 use std::time::Duration;
 
 use grasptune::depth::{DepthMap, Intrinsics, Mask};
 use grasptune::sim::{render, Camera, Scene};
-use grasptune::suction::{detect, SuctionParams};
+use grasptune::suction::{detect, SuctionDetection, SuctionParams};
 use parry3d::math::{Pose, Rotation, Vector};
 use parry3d::shape::SharedShape;
 use rand::{Rng, SeedableRng};
@@ -52,27 +53,67 @@ fn frame(width: usize, height: usize, focal: f64) -> Frame {
     Frame { depth: r.depth, intrinsics: k, objects }
 }
 
+/// CPU time of this process so far (every thread), or None where it cannot be read.
+fn process_cpu_time() -> Option<Duration> {
+    #[cfg(unix)]
+    {
+        let mut t = libc::timespec { tv_sec: 0, tv_nsec: 0 };
+        // SAFETY: clock_gettime only writes the timespec it is given.
+        let ok = unsafe { libc::clock_gettime(libc::CLOCK_PROCESS_CPUTIME_ID, &mut t) } == 0;
+        ok.then(|| Duration::new(t.tv_sec as u64, t.tv_nsec as u32))
+    }
+    #[cfg(not(unix))]
+    None
+}
+
+fn median(mut v: Vec<f64>) -> f64 {
+    v.sort_by(f64::total_cmp);
+    v[v.len() / 2]
+}
+
 /// Median wall time of each stage over a few runs: where the time goes, next to criterion's totals.
+/// Also the median CPU time per call (all threads: with RAYON_NUM_THREADS=1 it is the single-thread
+/// cost, which a loaded machine disturbs far less than the wall time) and a digest of the results, to
+/// check that a speed-up changed no grasp and no region.
 fn print_stage_medians(f: &Frame, params: &SuctionParams) {
-    // SUCTION_STAGE_RUNS=N changes the count (e.g. to measure CPU time per call with `perf stat`).
+    // SUCTION_STAGE_RUNS=N changes the count.
     let count = std::env::var("SUCTION_STAGE_RUNS").ok().and_then(|n| n.parse().ok()).unwrap_or(101usize).max(1);
-    let mut totals = Vec::new();
+    let (mut totals, mut cpu) = (Vec::new(), Vec::new());
+    let digest = result_digest(&detect(&f.depth, &f.intrinsics, Some(&f.objects), params).unwrap());
     let runs: Vec<_> = (0..count)
         .map(|_| {
-            let start = std::time::Instant::now();
-            let t = detect(&f.depth, &f.intrinsics, Some(&f.objects), params).unwrap().timings;
+            let (start, cpu_start) = (std::time::Instant::now(), process_cpu_time());
+            // The result is dropped inside the timed span: freeing it is part of a call's cost.
+            let timings = detect(&f.depth, &f.intrinsics, Some(&f.objects), params).unwrap().timings;
             totals.push(start.elapsed().as_secs_f64() * 1e3);
-            t
+            if let (Some(a), Some(b)) = (cpu_start, process_cpu_time()) {
+                cpu.push((b - a).as_secs_f64() * 1e3);
+            }
+            timings
         })
         .collect();
-    totals.sort_by(f64::total_cmp);
-    let mut line = format!("  call median {:.2} ms; stage medians (ms):", totals[totals.len() / 2]);
-    for k in 0..runs[0].named().len() {
-        let mut t: Vec<f64> = runs.iter().map(|r| r.named()[k].1.as_secs_f64() * 1e3).collect();
-        t.sort_by(f64::total_cmp);
-        line += &format!(" {} {:.2}", runs[0].named()[k].0, t[t.len() / 2]);
+    let mut line = format!("  call median {:.2} ms", median(totals));
+    if !cpu.is_empty() {
+        line += &format!(", cpu {:.2} ms", median(cpu));
     }
-    eprintln!("{line}");
+    line += "; stage medians (ms):";
+    for k in 0..runs[0].named().len() {
+        let t: Vec<f64> = runs.iter().map(|r| r.named()[k].1.as_secs_f64() * 1e3).collect();
+        line += &format!(" {} {:.2}", runs[0].named()[k].0, median(t));
+    }
+    eprintln!("{line}\n  result digest {digest:016x} (grasp pixels, scores, regions, region image)");
+}
+
+/// A hash of what a speed-up must not change: each grasp's pixel, score and region, and the region
+/// image (the floats behind them may move in the last bits).
+fn result_digest(det: &SuctionDetection) -> u64 {
+    let mut h = DefaultHasher::new();
+    for g in &det.grasps {
+        (g.u.to_bits(), g.v.to_bits(), g.score.to_bits(), g.region).hash(&mut h);
+    }
+    det.regions.hash(&mut h);
+    det.flat.hash(&mut h);
+    h.finish()
 }
 
 fn bench_suction(c: &mut Criterion) {
@@ -102,6 +143,8 @@ fn bench_suction(c: &mut Criterion) {
     let f = &frames[1].1;
     for window in [0.006, 0.012, 0.024] {
         let params = SuctionParams { normal_window: window, variance_window: window, ..Default::default() };
+        eprintln!("1280x1024, windows {window} m:");
+        print_stage_medians(f, &params);
         group.bench_function(BenchmarkId::new("1280x1024_window_m", window), |b| {
             b.iter(|| detect(black_box(&f.depth), &f.intrinsics, Some(&f.objects), &params).unwrap())
         });
