@@ -8,9 +8,9 @@
 
 use rayon::prelude::*;
 
-use super::integral::Integral;
+use super::bands;
 use super::normals::{min_valid, Window};
-use super::working::{self, Cloud, Rect};
+use super::working::{Cloud, Rect};
 
 /// Normal variance per pixel of `cloud` (`NaN` where undefined); the window is sized at each pixel's
 /// depth.
@@ -22,25 +22,34 @@ pub fn normal_variance(cloud: &Cloud, normals: &[[f32; 3]], window: Window) -> V
 /// same values there, provided `normals` are given over `rect` grown by the windows' reach
 /// ([`Window::max_half`]).
 pub fn normal_variance_in(cloud: &Cloud, normals: &[[f32; 3]], window: Window, rect: Rect) -> Vec<f32> {
+    let halo = window.max_half(cloud, rect);
+    normal_variance_in_bands(cloud, normals, window, rect, halo, bands::band_rows(halo))
+}
+
+/// [`normal_variance_in`] with window half-sizes of at most `halo` and bands of `band_rows` rows (the
+/// tests vary it).
+fn normal_variance_in_bands(
+    cloud: &Cloud,
+    normals: &[[f32; 3]],
+    window: Window,
+    rect: Rect,
+    halo: usize,
+    band_rows: usize,
+) -> Vec<f32> {
     let (w, h) = (cloud.width, cloud.height);
     let mut out = vec![f32::NAN; w * h];
-    let (i0, j0, i1, j1) = rect;
-    if i0 >= i1 || j0 >= j1 {
-        return out;
-    }
-    let (t0, s0, t1, s1) = working::grow(rect, window.max_half(cloud, rect), w, h);
-    let sums = Integral::<4>::build(t1 - t0, s1 - s0, |u, v| {
-        let n = normals[(s0 + v) * w + t0 + u];
+    let sums = |u: usize, v: usize| {
+        let n = normals[v * w + u];
         (!n[0].is_nan()).then(|| [1.0, n[0] as f64, n[1] as f64, n[2] as f64])
-    });
-    out[j0 * w..j1 * w].par_chunks_mut(w).enumerate().for_each(|(dj, row)| {
-        let v = j0 + dj;
+    };
+    let (i0, _, i1, _) = rect;
+    bands::for_each_band(&mut out, (w, h), rect, halo, band_rows, sums, |v, row, tile| {
         for (u, var) in row.iter_mut().enumerate().take(i1).skip(i0) {
             let i = v * w + u;
             if normals[i][0].is_nan() {
                 continue;
             }
-            let (s, pixels) = sums.window(u - t0, v - s0, window.half_at(cloud.depth[i]));
+            let (s, pixels) = tile.window(u, v, window.half_at(cloud.depth[i]));
             if s[0] < min_valid(pixels) {
                 continue;
             }
@@ -57,4 +66,44 @@ pub fn flat_mask(cloud: &Cloud, variance: &[f32], threshold: f64) -> Vec<bool> {
     let t = threshold as f32;
     // `NaN < t` is false: undefined variance is never flat.
     variance.par_iter().zip(&cloud.object).map(|(&var, &obj)| obj && var < t).collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::depth::{DepthMap, Intrinsics};
+    use proptest::prelude::*;
+
+    proptest! {
+        // Taller than a band, with metric windows: the band split must not change any variance (beyond
+        // rounding: the prefix sums start at each band's top).
+        #[test]
+        fn variance_does_not_depend_on_the_band_height(
+            (w, h) in (3usize..20, 3usize..60),
+            seed in any::<u64>(),
+            side in 0.02f64..0.2,
+            band in 1usize..9,
+        ) {
+            let mut state = seed | 1;
+            let mut next = move || { state ^= state << 13; state ^= state >> 7; state ^= state << 17; state };
+            let mut unit = move || (next() % 20001) as f32 / 10000.0 - 1.0;
+            let depth: Vec<f32> = (0..w * h).map(|_| if unit() < -0.6 { f32::NAN } else { 1.0 + unit() * 0.4 }).collect();
+            let normals: Vec<[f32; 3]> = depth.iter().map(|z| {
+                if z.is_nan() { return [f32::NAN; 3]; }
+                let v = [unit(), unit(), unit() + 2.0];
+                let n = (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt();
+                [v[0] / n, v[1] / n, v[2] / n]
+            }).collect();
+            let k = Intrinsics::new(w, h, 40.0, 40.0, w as f64 / 2.0, h as f64 / 2.0).unwrap();
+            let cloud = Cloud::full(&DepthMap::new(w, h, depth).unwrap(), &k);
+            let window = Window::Metric { side, focal: 40.0 };
+            let rect = (0, 0, w, h);
+            let one_band = normal_variance_in_bands(&cloud, &normals, window, rect, window.max_half(&cloud, rect), h);
+            let banded = normal_variance_in_bands(&cloud, &normals, window, rect, window.max_half(&cloud, rect), band);
+            for (i, (p, q)) in banded.iter().zip(&one_band).enumerate() {
+                prop_assert_eq!(p.is_nan(), q.is_nan(), "pixel {}", i);
+                prop_assert!(p.is_nan() || (p - q).abs() < 1e-6, "pixel {}: {} vs {}", i, p, q);
+            }
+        }
+    }
 }

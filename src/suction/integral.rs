@@ -1,88 +1,59 @@
-//! Summed-area tables (integral images) of `N` f64 channels, built in parallel row blocks.
+//! Summed-area tables (integral images) of `N` f64 channels.
 //!
 //! `table[(v, u)]` holds the sum of every channel over the pixels `[0, u) x [0, v)`, so the sum over
 //! any rectangle costs four look-ups whatever its size: this is what makes the plane fits and normal
 //! variances cost the same per pixel for every window size.
 //!
-//! Parallel build: each block of rows is summed on its own (prefix along the row, then down the block);
-//! the blocks' last rows are then chained sequentially (a few rows of work) and each block adds the sum
-//! of the blocks above it, again in parallel.
-
-use rayon::prelude::*;
+//! A table is built by one thread: the stages build one small table per band of rows in parallel
+//! ([`super::bands`]), and [`Integral::rebuild`] reuses a table's allocation from band to band.
 
 /// An integral image of `N` channels over a `width x height` image.
-#[derive(Clone, Debug)]
+#[derive(Clone, Debug, Default)]
 pub struct Integral<const N: usize> {
     width: usize,
     height: usize,
-    /// `(height + 1) x (width + 1)` prefix sums, row-major; row 0 and column 0 are zero.
+    /// At least `(height + 1) x (width + 1)` prefix sums, row-major; row 0 and column 0 are zero. Longer
+    /// when a previous build was larger: the tail is stale and never read.
     table: Vec<[f64; N]>,
 }
-
-/// Fewest rows per parallel block.
-const MIN_BLOCK_ROWS: usize = 32;
 
 impl<const N: usize> Integral<N> {
     /// Builds the table of `value(u, v)` for every pixel (column u, row v); `None` adds nothing (how
     /// holes are excluded from every sum).
-    pub fn build(width: usize, height: usize, value: impl Fn(usize, usize) -> Option<[f64; N]> + Sync) -> Self {
+    pub fn build(width: usize, height: usize, value: impl Fn(usize, usize) -> Option<[f64; N]>) -> Self {
+        let mut t = Integral::default();
+        t.rebuild(width, height, value);
+        t
+    }
+
+    /// [`Integral::build`] into this table's allocation. Every entry read later is written here, so
+    /// the allocation is only zeroed when it grows.
+    pub fn rebuild(&mut self, width: usize, height: usize, value: impl Fn(usize, usize) -> Option<[f64; N]>) {
         let stride = width + 1;
-        let mut table = vec![[0.0; N]; stride * (height + 1)];
-        // One block per thread: every block but the first is passed over twice (local sums, then the
-        // blocks above), so fewer blocks cost less memory traffic.
-        let block_rows = MIN_BLOCK_ROWS.max(height.div_ceil(rayon::current_num_threads()));
-        // Blocks of rows 1..=height, each summed as if it were alone.
-        table[stride..].par_chunks_mut(stride * block_rows).enumerate().for_each(|(b, block)| {
-            let rows = block.len() / stride;
-            for r in 0..rows {
-                let v = b * block_rows + r;
-                let (above, this) = block.split_at_mut(r * stride);
-                let this = &mut this[..stride];
-                let mut run = [0.0; N];
-                for u in 0..width {
-                    if let Some(x) = value(u, v) {
-                        for c in 0..N {
-                            run[c] += x[c];
-                        }
-                    }
-                    this[u + 1] = run;
-                }
-                if r > 0 {
-                    let prev = &above[(r - 1) * stride..r * stride];
-                    for (t, p) in this.iter_mut().zip(prev) {
-                        for c in 0..N {
-                            t[c] += p[c];
-                        }
-                    }
-                }
-            }
-        });
-        // Chain the blocks: offset of block b = sum of the last rows of blocks 0..b.
-        let block_count = height.div_ceil(block_rows);
-        let mut offsets: Vec<Vec<[f64; N]>> = Vec::with_capacity(block_count);
-        offsets.push(vec![[0.0; N]; stride]);
-        for b in 1..block_count {
-            let last_row_of_prev = b * block_rows; // table row index (1-based rows)
-            let prev_last = &table[last_row_of_prev * stride..(last_row_of_prev + 1) * stride];
-            let mut off = offsets[b - 1].clone();
-            for (o, p) in off.iter_mut().zip(prev_last) {
-                for c in 0..N {
-                    o[c] += p[c];
-                }
-            }
-            offsets.push(off);
+        let len = stride * (height + 1);
+        if self.table.len() < len {
+            self.table.resize(len, [0.0; N]);
         }
-        table[stride..].par_chunks_mut(stride * block_rows).enumerate().skip(1).for_each(|(b, block)| {
-            let off = &offsets[b];
-            for row in block.chunks_mut(stride) {
-                for (t, o) in row.iter_mut().zip(off) {
+        self.width = width;
+        self.height = height;
+        self.table[..stride].fill([0.0; N]);
+        for v in 0..height {
+            let (above, rest) = self.table[v * stride..].split_at_mut(stride);
+            let this = &mut rest[..stride];
+            this[0] = [0.0; N];
+            // Prefix along the row, plus the table row above: the sum over [0, u + 1) x [0, v + 1).
+            let mut run = [0.0; N];
+            for (u, (t, a)) in this[1..].iter_mut().zip(&above[1..]).enumerate() {
+                if let Some(x) = value(u, v) {
                     for c in 0..N {
-                        t[c] += o[c];
+                        run[c] += x[c];
                     }
                 }
+                for c in 0..N {
+                    t[c] = run[c] + a[c];
+                }
             }
-        });
-        Integral { width, height, table }
+        }
     }
 
     /// Image width.
@@ -123,11 +94,13 @@ mod tests {
     use super::*;
 
     #[test]
-    fn rectangle_sums_match_direct_sums_across_block_boundaries() {
-        let (w, h) = (7, 100); // several row blocks
+    fn rectangle_sums_match_direct_sums_after_a_rebuild_into_a_larger_table() {
+        let (w, h) = (7, 40);
         let value = |i: usize| if i % 5 == 0 { None } else { Some([1.0, i as f64]) };
-        let t = Integral::<2>::build(w, h, |u, v| value(v * w + u));
-        for &(u0, v0, u1, v1) in &[(0, 0, 7, 100), (2, 30, 5, 34), (1, 63, 6, 97), (3, 3, 3, 9)] {
+        // A larger table first: the rebuild must not read its stale entries.
+        let mut t = Integral::<2>::build(11, 50, |_, _| Some([3.0, 5.0]));
+        t.rebuild(w, h, |u, v| value(v * w + u));
+        for &(u0, v0, u1, v1) in &[(0, 0, 7, 40), (2, 30, 5, 34), (1, 13, 6, 37), (3, 3, 3, 9), (0, 0, 1, 1)] {
             let mut direct = [0.0; 2];
             for v in v0..v1 {
                 for u in u0..u1 {

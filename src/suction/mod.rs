@@ -16,6 +16,7 @@
 //!
 //! Holes (NaN) are excluded from every sum and never produce a normal, a flat pixel or a grasp.
 
+pub mod bands;
 pub mod flatness;
 pub mod integral;
 pub mod interference;

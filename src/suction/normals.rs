@@ -11,10 +11,8 @@
 //! into the surface: `normalize(-a, -b, 1)`, i.e. the plane's normal `normalize(a, b, -1)` (which points
 //! toward the camera) negated. For a surface facing the camera it is about (0, 0, 1).
 
-use rayon::prelude::*;
-
-use super::integral::Integral;
-use super::working::{self, Cloud, Rect};
+use super::bands;
+use super::working::{Cloud, Rect};
 
 /// Side of a square window, in pixels or in metres (converted at each pixel's own depth).
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -86,31 +84,31 @@ pub fn estimate(cloud: &Cloud, window: Window) -> Vec<[f32; 3]> {
 /// [`estimate`] for the pixels of `rect` only (working-image coordinates; `[NaN; 3]` elsewhere): the
 /// same values there, at the cost of `rect` plus the windows' reach instead of the whole cloud.
 pub fn estimate_in(cloud: &Cloud, window: Window, rect: Rect) -> Vec<[f32; 3]> {
+    let halo = window.max_half(cloud, rect);
+    estimate_in_bands(cloud, window, rect, halo, bands::band_rows(halo))
+}
+
+/// [`estimate_in`] with window half-sizes of at most `halo` and bands of `band_rows` rows (the
+/// tests vary it).
+fn estimate_in_bands(cloud: &Cloud, window: Window, rect: Rect, halo: usize, band_rows: usize) -> Vec<[f32; 3]> {
     let (w, h) = (cloud.width, cloud.height);
     let mut out = vec![[f32::NAN; 3]; w * h];
-    let (i0, j0, i1, j1) = rect;
-    if i0 >= i1 || j0 >= j1 {
-        return out;
-    }
-    // The table spans every window of `rect` clipped to the cloud, so clipping it to the table is the
-    // same as clipping it to the cloud.
-    let (t0, s0, t1, s1) = working::grow(rect, window.max_half(cloud, rect), w, h);
-    let moments = Integral::<9>::build(t1 - t0, s1 - s0, |u, v| {
-        let p = cloud.points[(s0 + v) * w + t0 + u];
+    let moments = |u: usize, v: usize| {
+        let p = cloud.points[v * w + u];
         if p[0].is_nan() {
             return None;
         }
         let (x, y, z) = (p[0] as f64, p[1] as f64, p[2] as f64);
         Some([1.0, x, y, z, x * x, x * y, y * y, x * z, y * z])
-    });
-    out[j0 * w..j1 * w].par_chunks_mut(w).enumerate().for_each(|(dj, row)| {
-        let v = j0 + dj;
+    };
+    let (i0, _, i1, _) = rect;
+    bands::for_each_band(&mut out, (w, h), rect, halo, band_rows, moments, |v, row, tile| {
         for (u, n) in row.iter_mut().enumerate().take(i1).skip(i0) {
             let z = cloud.depth[v * w + u];
             if z.is_nan() {
                 continue;
             }
-            let (m, pixels) = moments.window(u - t0, v - s0, window.half_at(z));
+            let (m, pixels) = tile.window(u, v, window.half_at(z));
             if m[0] < min_valid(pixels) {
                 continue;
             }
@@ -145,4 +143,39 @@ pub fn plane_approach(m: &[f64; 9]) -> Option<[f32; 3]> {
     let b = (cyz * cxx - cxz * cxy) * inv_det;
     let inv_norm = 1.0 / (a * a + b * b + 1.0).sqrt();
     Some([(-a * inv_norm) as f32, (-b * inv_norm) as f32, inv_norm as f32])
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::depth::{DepthMap, Intrinsics};
+    use proptest::prelude::*;
+
+    proptest! {
+        // Taller than a band, with metric windows: the band split must not change any normal (beyond
+        // rounding: the prefix sums start at each band's top).
+        #[test]
+        fn normals_do_not_depend_on_the_band_height(
+            (w, h) in (3usize..20, 3usize..60),
+            seed in any::<u64>(),
+            side in 0.02f64..0.2,
+            band in 1usize..9,
+        ) {
+            let mut state = seed | 1;
+            let mut next = move || { state ^= state << 13; state ^= state >> 7; state ^= state << 17; state };
+            let depth: Vec<f32> = (0..w * h).map(|_| if next() % 5 == 0 { f32::NAN } else { 0.5 + (next() % 1000) as f32 / 1000.0 }).collect();
+            let k = Intrinsics::new(w, h, 40.0, 40.0, w as f64 / 2.0, h as f64 / 2.0).unwrap();
+            let cloud = Cloud::full(&DepthMap::new(w, h, depth).unwrap(), &k);
+            let window = Window::Metric { side, focal: 40.0 };
+            let rect = (0, 0, w, h);
+            let one_band = estimate_in_bands(&cloud, window, rect, window.max_half(&cloud, rect), h);
+            let banded = estimate_in_bands(&cloud, window, rect, window.max_half(&cloud, rect), band);
+            for (i, (p, q)) in banded.iter().zip(&one_band).enumerate() {
+                prop_assert_eq!(p[0].is_nan(), q[0].is_nan(), "pixel {}", i);
+                for c in 0..3 {
+                    prop_assert!(p[c].is_nan() || (p[c] - q[c]).abs() < 1e-5, "pixel {}: {:?} vs {:?}", i, p, q);
+                }
+            }
+        }
+    }
 }
