@@ -222,7 +222,12 @@ pub fn object_bbox(depth: &DepthMap, objects: Option<&Mask>) -> Option<Rect> {
             let chunk_has_object = |c: usize| {
                 let (a, b) = (c * SCAN_CHUNK, ((c + 1) * SCAN_CHUNK).min(w));
                 match mask {
-                    Some(m) => row[a..b].iter().zip(&m[a..b]).fold(false, |acc, (z, &o)| acc | (o & !z.is_nan())),
+                    // The mask first: a byte per pixel, where the depth is four, and most chunks of
+                    // background have no object pixel at all.
+                    Some(m) => {
+                        m[a..b].iter().fold(false, |acc, &o| acc | o)
+                            && row[a..b].iter().zip(&m[a..b]).fold(false, |acc, (z, &o)| acc | (o & !z.is_nan()))
+                    }
                     None => row[a..b].iter().fold(false, |acc, z| acc | !z.is_nan()),
                 }
             };
