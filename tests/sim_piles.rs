@@ -53,14 +53,18 @@ fn corners(pile: &Pile) -> Vec<Vector> {
 #[test]
 fn piles_are_at_rest_inside_the_bin_and_objects_rest_on_each_other() {
     let bin = small_bin();
+    // Every type. Soap bottles: three, standing or lying; with more, one leaning on a wall or on
+    // another bottle may still creep by 1-2 mm in a fresh second (see the report in datasets/README.md).
     for (kind, n) in [
+        (ObjectKind::Nugget, 10),
         (ObjectKind::Potato, 8),
         (ObjectKind::Banana, 5),
         (ObjectKind::Cable, 4),
         (ObjectKind::FlatCable, 6),
-        // Not yet: mayonnaise packets and hinges (KNOWN GAP) shift by up to 8 mm when re-simulated in a fresh world (a
-        // hinge balanced on its knuckle tips over once the solver loses its warm-started contacts; thin packets
-        // keep sliding slowly).
+        (ObjectKind::SoapBottle, 3),
+        (ObjectKind::MayoPacket, 8),
+        (ObjectKind::PlasticPart, 6),
+        (ObjectKind::Hinge, 8),
     ] {
         let pile = Pile::generate(kind, n, &bin, 3).unwrap();
         let ids = pile.object_ids();

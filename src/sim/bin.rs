@@ -128,6 +128,8 @@ impl BinSpec {
     }
 
     /// The static environment: a 4 m table slab whose top is the bin floor (z = 0) and four walls.
+    /// The slab is 0.2 m thick: under a pile, a thin part pressed edge first into a 1 cm slab
+    /// could be pushed past its middle, where the contact normal flips and the part falls through.
     pub fn environment(&self) -> Vec<EnvBody> {
         let [ix, iy] = [self.inner_size[0] / 2.0, self.inner_size[1] / 2.0];
         let (t, h) = (self.wall_thickness / 2.0, self.wall_height / 2.0);
@@ -137,7 +139,7 @@ impl BinSpec {
             pose: PoseDesc::from_pose(&Pose::translation(at[0], at[1], at[2])),
         };
         vec![
-            cuboid("floor", [2.0, 2.0, 0.005], [0.0, 0.0, -0.005]),
+            cuboid("floor", [2.0, 2.0, 0.1], [0.0, 0.0, -0.1]),
             cuboid("wall_x-", [t, iy + 2.0 * t, h], [-ix - t, 0.0, h]),
             cuboid("wall_x+", [t, iy + 2.0 * t, h], [ix + t, 0.0, h]),
             cuboid("wall_y-", [ix, t, h], [0.0, -iy - t, h]),

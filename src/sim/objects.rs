@@ -9,17 +9,17 @@
 //! |---|---|---|
 //! | `nugget` | convex hull of a bumpy, flattened ellipsoid point cloud | 40-60 mm long |
 //! | `potato` | convex hull of a smoothly lumpy ellipsoid | 60-100 mm long |
-//! | `banana` | ridged frustum segments along an arc, tapering to a tip and a stem | 160-200 mm along the arc, 32-38 mm thick |
+//! | `banana` | a chain of capsules along an arc, tapering to a tip and a thin stem | 160-200 mm along the arc, 32-38 mm thick |
 //! | `cable` | chain of capsules along a random smooth curve | 7-9 mm thick, 250-380 mm long |
 //! | `flat_cable` | thin cuboid segments along a gentle arc | ~1 x 20-30 x 150-250 mm |
 //! | `soap_bottle` | rounded box with a neck and pump head | 55-70 x 35-48 x 160-200 mm body |
-//! | `mayo_packet` | convex hull of a pillow (1 mm seams, 8-12 mm in the middle) | 55-65 x 85-95 mm, 10-15 g |
+//! | `mayo_packet` | flat pouch: a box whose rim is rounded down to a 1 mm seam, 8-12 mm thick | 55-65 x 85-95 mm, 10-15 g |
 //! | `plastic_part` | base slab plus top cuboids separated by real grooves 1-2 mm deep, 2-4 mm wide | 60-90 x 40-60 x 6-10 mm |
-//! | `hinge` | two 1.5-2.5 mm leaves at 90-180 degrees on a cylindrical knuckle | leaves 35-50 x 20-30 mm |
+//! | `hinge` | two 1.5-2.5 mm leaves at 90-180 degrees, tangent to a round knuckle (a butt hinge) | leaves 35-50 x 20-30 mm |
 //!
 //! Masses come from the shape's volume times a material density (banana 950 kg/m^3, steel hinge
 //! 7850, ...), except for the soap bottle and the mayonnaise packet whose mass is drawn directly
-//! (they are not solid). The centre of mass is the shape's volumetric centroid, so a banana's lies
+//! (they are not solid); a banana's volume is its tube's, without the capsules' overlaps. The centre of mass is the shape's volumetric centroid, so a banana's lies
 //! near the middle of its arc and a grasp at its end has a long lever arm, as on the real robot.
 
 use std::collections::BTreeMap;
@@ -204,8 +204,6 @@ fn banana(rng: &mut impl Rng) -> ObjectModel {
     let bend = uni(rng, 60f32, 95.0).to_radians();
     let r_max = uni(rng, 0.016, 0.019);
     let radius = arc_length / bend;
-    let stations = 15;
-    let ring = 10;
     // Centre line: an arc in the x-y plane, concave toward -y, centred near the origin.
     let centre = |s: f32| {
         let phi = (s - 0.5) * bend;
@@ -220,41 +218,38 @@ fn banana(rng: &mut impl Rng) -> ObjectModel {
             r_max * (0.3 + 0.7 * (PI * t).sin().max(0.0).powf(0.6))
         }
     };
-    let mut rings: Vec<Vec<[f32; 3]>> = Vec::with_capacity(stations);
-    for i in 0..stations {
-        let s = i as f32 / (stations - 1) as f32;
-        let c = centre(s);
-        let phi = (s - 0.5) * bend;
-        // Frame across the arc: radial direction in the plane, and z.
-        let radial = Vector::new(phi.sin(), phi.cos(), 0.0);
-        let r = profile(s);
-        let pts = (0..ring)
-            .map(|k| {
-                let a = 2.0 * PI * k as f32 / ring as f32;
-                // Five ridges: alternate slightly larger and smaller radii.
-                let rr = if k % 2 == 0 { r } else { r * 0.93 };
-                let p = c + radial * (rr * a.cos()) + Vector::Z * (rr * a.sin());
-                [p.x, p.y, p.z]
-            })
-            .collect();
-        rings.push(pts);
-    }
-    let parts = rings
-        .windows(2)
-        .map(|w| PartDesc {
+    // A chain of capsules (cheap, robust contacts): the stem, then nine segments with the
+    // profile's radius at their middles. The end caps are round, so the axis stops one radius
+    // short of each end and the whole stays `arc_length` long.
+    let (r_stem, r_tip) = (profile(0.0), profile(0.95));
+    let (s0, s1) = (r_stem / arc_length, 1.0 - r_tip / arc_length);
+    let mut stations = vec![s0, 0.08];
+    stations.extend((1..=9).map(|i| 0.08 + (s1 - 0.08) * i as f32 / 9.0));
+    let segments: Vec<(Vector, Vector, f32)> =
+        stations.windows(2).map(|w| (centre(w[0]), centre(w[1]), profile(0.5 * (w[0] + w[1])))).collect();
+    // The volume of the tube without the caps' overlaps at the joints (the compound's own mass
+    // properties would count each joint's sphere twice): cylinders plus one cap at each end.
+    let cylinders: f32 = segments.iter().map(|(a, b, r)| PI * r * r * (*b - *a).length()).sum();
+    let caps = 2.0 / 3.0 * PI * (segments[0].2.powi(3) + segments[segments.len() - 1].2.powi(3));
+    let mass = 950.0 * (cylinders + caps);
+    let parts = segments
+        .into_iter()
+        .map(|(a, b, r)| PartDesc {
             pose: PoseDesc::IDENTITY,
-            shape: ShapeDesc::ConvexHull { points: w[0].iter().chain(w[1].iter()).copied().collect() },
+            shape: ShapeDesc::Capsule { a: a.into(), b: b.into(), radius: r },
         })
         .collect();
     let desc = ShapeDesc::Compound { parts };
     let params = vec![("arc_length", arc_length), ("bend_deg", bend.to_degrees()), ("max_radius", r_max)];
-    finish(ObjectKind::Banana, desc, Mass::Density(950.0), 0.5, params, rng)
+    finish(ObjectKind::Banana, desc, Mass::Total(mass), 0.5, params, rng)
 }
 
 fn cable(rng: &mut impl Rng) -> ObjectModel {
     let r = uni(rng, 0.0035, 0.0045);
     let length = uni(rng, 0.25, 0.38);
-    let seg = 0.015;
+    // 25 mm capsules: a cable bends smoothly enough at that pitch, and every segment is a contact
+    // to solve and a piece to render.
+    let seg = 0.025;
     let n = (length / seg).ceil() as usize;
     // Heading as a sum of a few smooth modes: a gently wandering, non-self-crossing curve.
     let modes: Vec<(f32, f32, f32)> =
@@ -350,23 +345,15 @@ fn mayo_packet(rng: &mut impl Rng) -> ObjectModel {
     let l = uni(rng, 0.085, 0.095);
     let t_mid = uni(rng, 0.008, 0.012);
     let t_seam = 0.001;
-    let (nx, ny) = (9, 13);
-    let mut points = Vec::with_capacity(nx * ny * 2);
-    for i in 0..nx {
-        for j in 0..ny {
-            let sx = 2.0 * i as f32 / (nx - 1) as f32 - 1.0;
-            let sy = 2.0 * j as f32 / (ny - 1) as f32 - 1.0;
-            // Pillow: full thickness in the middle, falling to the 1 mm seam at the edges.
-            let f = ((1.0 - sx * sx) * (1.0 - sy * sy)).max(0.0).powf(0.6);
-            let half = 0.5 * (t_seam + (t_mid - t_seam) * f * uni(rng, 0.92, 1.0));
-            let (x, y) = (sx * w / 2.0, sy * l / 2.0);
-            points.push([x, y, half]);
-            points.push([x, y, -half]);
-        }
-    }
+    // A soft pouch flattened by its own weight: flat top and bottom, the rim rounded with half the
+    // thickness so that the edge falls to a 1 mm seam. (A convex hull of a domed pillow rocked on
+    // its facets and let packets sink into each other by up to 6 mm in a pile; a rounded box has
+    // flat faces and round edges that rapier handles as robustly as a sphere.)
+    let desc =
+        ShapeDesc::RoundCuboid { half_extents: [w / 2.0, l / 2.0, t_mid / 2.0], border_radius: (t_mid - t_seam) / 2.0 };
     let mass = uni(rng, 0.010, 0.015);
     let params = vec![("width", w), ("length", l), ("mid_thickness", t_mid), ("seam_thickness", t_seam)];
-    finish(ObjectKind::MayoPacket, ShapeDesc::ConvexHull { points }, Mass::Total(mass), 0.5, params, rng)
+    finish(ObjectKind::MayoPacket, desc, Mass::Total(mass), 0.5, params, rng)
 }
 
 /// Splits `[-half, half]` into the intervals left between `grooves` (centre, width) pairs.
@@ -431,16 +418,23 @@ fn hinge(rng: &mut impl Rng) -> ObjectModel {
     let t = uni(rng, 0.0015, 0.0025);
     let rk = uni(rng, 0.003, 0.0045);
     let open = uni(rng, 90.0f32, 180.0).to_radians();
-    // Knuckle along local x (parry cylinders run along y: turn by 90 degrees about z).
+    // Knuckle along local x: a capsule as long as the leaves (rounded ends: cheaper and steadier
+    // contacts than a cylinder's rims).
+    let half = leaf_l / 2.0 - rk;
     let mut parts = vec![PartDesc {
-        pose: PoseDesc::from_pose(&Pose::from_parts(Vector::ZERO, Rotation::from_rotation_z(PI / 2.0))),
-        shape: ShapeDesc::Cylinder { half_height: leaf_l / 2.0, radius: rk },
+        pose: PoseDesc::IDENTITY,
+        shape: ShapeDesc::Capsule { a: [-half, 0.0, 0.0], b: [half, 0.0, 0.0], radius: rk },
     }];
     for side in [-1.0f32, 1.0] {
         // Leaf direction in the y-z plane, the two leaves symmetric about -z.
         let a = side * open / 2.0;
         let dir = Vector::new(0.0, a.sin(), -a.cos());
-        let centre = dir * (0.5 * rk + leaf_w / 2.0);
+        // As on a butt hinge, the leaves' inner faces (those that meet when the hinge is closed)
+        // are tangent to the knuckle: a hinge opened flat lies flat on them. (Leaves on the
+        // knuckle's axis made a flat hinge a seesaw balanced on its knuckle, which tipped from
+        // one leaf to the other whenever the physics restarted.)
+        let inward = Vector::new(0.0, -side * a.cos(), -side * a.sin());
+        let centre = dir * (0.5 * rk + leaf_w / 2.0) + inward * (rk - t / 2.0);
         // Rotate the leaf's local y (its width) onto `dir`.
         let rot = Rotation::from_rotation_arc(Vector::Y, dir);
         parts.push(PartDesc {
@@ -472,6 +466,45 @@ mod tests {
             assert_eq!(a.desc, b.desc, "{kind}");
             assert_eq!(a.props, b.props, "{kind}");
             assert!(a.props.mass > 0.0 && a.props.local_com.is_finite(), "{kind}");
+        }
+    }
+
+    #[test]
+    fn hinge_leaves_are_tangent_to_the_knuckle_like_a_butt_hinge() {
+        let mut rng = ChaCha8Rng::seed_from_u64(5);
+        for _ in 0..20 {
+            let m = make_object(ObjectKind::Hinge, &mut rng);
+            let (rk, t) = (m.params["knuckle_radius"], m.params["leaf_thickness"]);
+            let ShapeDesc::Compound { parts } = &m.desc else { panic!("a hinge is a compound") };
+            assert_eq!(parts.len(), 3);
+            for leaf in &parts[1..] {
+                let pose = leaf.pose.to_pose().unwrap();
+                // Distance from the knuckle axis (local x) to the leaf's mid-plane, along its normal.
+                let normal = pose.rotation * Vector::Z;
+                let d = pose.translation.dot(normal).abs();
+                assert!(
+                    (d - (rk - t / 2.0)).abs() < 1e-5,
+                    "leaf mid-plane {d} from the axis, expected {}",
+                    rk - t / 2.0
+                );
+                // The tangent face is the one away from the axis, and it faces the other leaf: the
+                // other leaf's centre lies on that side of the mid-plane (or in it, for a flat hinge).
+                let other = parts[1..].iter().find(|p| p.pose != leaf.pose).unwrap().pose.to_pose().unwrap();
+                let side = (other.translation - pose.translation).dot(normal) * pose.translation.dot(normal);
+                assert!(side >= -1e-9, "the leaves' tangent faces must face each other");
+            }
+        }
+    }
+
+    #[test]
+    fn a_mayo_packet_has_flat_faces_and_a_thin_rim() {
+        let mut rng = ChaCha8Rng::seed_from_u64(8);
+        for _ in 0..10 {
+            let m = make_object(ObjectKind::MayoPacket, &mut rng);
+            let ShapeDesc::RoundCuboid { half_extents, border_radius } = m.desc else { panic!("a rounded box") };
+            // The straight part of the rim is the 1 mm seam; the flat faces span all but the rim.
+            assert!((2.0 * (half_extents[2] - border_radius) - m.params["seam_thickness"]).abs() < 1e-6);
+            assert!(half_extents[0] - border_radius > 0.02, "flat face {half_extents:?} r {border_radius}");
         }
     }
 

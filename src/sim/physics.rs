@@ -7,7 +7,7 @@
 //!
 //! Settings: a small `length_unit` (5 cm) so that rapier's allowed penetration is a quarter of a
 //! millimetre (its default of 1 m would allow 5 mm, as thick as a mayonnaise packet), a 5 mm
-//! speculative contact margin; a
+//! speculative contact margin, contacts recomputed every step (no recycling); a
 //! 120 Hz step with CCD so that 1 mm ribbons do not tunnel; no restitution (food and packets do not
 //! bounce); light damping, standing in for the energy a real pile loses to deformation.
 
@@ -56,6 +56,11 @@ impl World {
         // contacts must exist before thin parts (1 mm ribbons, 2 mm hinge leaves) pass each other.
         world.integration_parameters.normalized_prediction_distance = 0.1;
         world.integration_parameters.num_solver_iterations = 6;
+        // No contact recycling: rapier would keep a pair's contact points until the pair has moved
+        // `normalized_contact_recycle_distance * length_unit` = 2.5 mm, more than a packet's seam
+        // or a hinge leaf is thick. Stale points held bodies that a rebuilt world (fresh contacts)
+        // then let slide, so a stored pile did not stay at rest when simulated again.
+        world.integration_parameters.contact_recycling = false;
         for env in bin.environment() {
             let shape = env.shape.to_shape().expect("bin shapes are valid");
             let pose = env.pose.to_pose().expect("bin poses are valid");
