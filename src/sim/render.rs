@@ -5,13 +5,13 @@
 //! applied on top by the simulator, never here.
 
 use parry3d::bounding_volume::Aabb;
-use parry3d::math::{Pose, Vector};
+use parry3d::math::{Pose, Rotation, Vector};
 use parry3d::query::{Ray, RayCast};
 use parry3d::shape::SharedShape;
 use rayon::prelude::*;
 
 use super::scene::{Camera, Scene};
-use crate::depth::DepthMap;
+use crate::depth::{DepthMap, Intrinsics};
 
 /// What the camera sees, without sensor effects.
 #[derive(Clone, Debug)]
@@ -107,6 +107,91 @@ impl<'a> RayCaster<'a> {
         })
     }
 
+    /// Bins the pieces by where a pinhole view from `origin` (turned by `rotation`, camera-frame
+    /// convention, intrinsics `k`) sees their bounding boxes, in cells of `cell` x `cell` pixels,
+    /// for [`RayCaster::blocked_towards`].
+    pub fn view_culling(&self, origin: Vector, rotation: Rotation, k: Intrinsics, cell: usize) -> ViewCulling {
+        let cell = cell.max(1);
+        let (cols, rows) = (k.width.div_ceil(cell), k.height.div_ceil(cell));
+        let inv_rot = rotation.inverse();
+        let mut culling = ViewCulling {
+            origin,
+            inv_rot,
+            k,
+            cell,
+            cols,
+            rows,
+            cells: vec![Vec::new(); cols * rows],
+            everywhere: Vec::new(),
+        };
+        for (i, p) in self.pieces.iter().enumerate() {
+            let (mut u0, mut u1, mut v0, mut v1) = (f64::MAX, f64::MIN, f64::MAX, f64::MIN);
+            let mut behind = false;
+            for c in 0..8 {
+                let corner = Vector::new(
+                    if c & 1 == 0 { p.aabb.mins.x } else { p.aabb.maxs.x },
+                    if c & 2 == 0 { p.aabb.mins.y } else { p.aabb.maxs.y },
+                    if c & 4 == 0 { p.aabb.mins.z } else { p.aabb.maxs.z },
+                );
+                let q = inv_rot * (corner - origin);
+                if q.z <= 1e-6 {
+                    behind = true;
+                    break;
+                }
+                let [u, v] = k.project([q.x as f64, q.y as f64, q.z as f64]);
+                (u0, u1, v0, v1) = (u0.min(u), u1.max(u), v0.min(v), v1.max(v));
+            }
+            // Boxes reaching behind the view, or beyond its image, are tested for every ray.
+            if behind || u0 < 0.0 || v0 < 0.0 || u1 > (cols * cell) as f64 - 1.0 || v1 > (rows * cell) as f64 - 1.0 {
+                culling.everywhere.push(i);
+                continue;
+            }
+            // One pixel of margin for rounding.
+            let cu0 = ((u0 - 1.0).max(0.0) as usize / cell).min(cols - 1);
+            let cu1 = ((u1 + 1.0).max(0.0) as usize / cell).min(cols - 1);
+            let cv0 = ((v0 - 1.0).max(0.0) as usize / cell).min(rows - 1);
+            let cv1 = ((v1 + 1.0).max(0.0) as usize / cell).min(rows - 1);
+            for cv in cv0..=cv1 {
+                for cu in cu0..=cu1 {
+                    culling.cells[cv * cols + cu].push(i);
+                }
+            }
+        }
+        culling
+    }
+
+    /// Whether anything lies on the segment from `start` to the origin of `culling`'s view (the
+    /// same answer as [`RayCaster::blocked`] on that segment). Exact culling: every point of the
+    /// segment projects to the view's pixel of `start`, so only boxes whose projection covers that
+    /// pixel can cross it.
+    pub fn blocked_towards(&self, culling: &ViewCulling, start: Vector) -> bool {
+        let to = culling.origin - start;
+        let dist = to.length();
+        if dist <= 0.0 {
+            return false;
+        }
+        let ray = Ray::new(start, to / dist);
+        let hit = |p: &Piece| {
+            p.aabb.cast_local_ray(&ray, dist, true).is_some()
+                && p.shape.cast_ray(&p.pose, &ray, dist, true).is_some_and(|t| t > 0.0)
+        };
+        let q = culling.inv_rot * (start - culling.origin);
+        if q.z <= 1e-6 {
+            return self.pieces.iter().any(hit);
+        }
+        let [u, v] = culling.k.project([q.x as f64, q.y as f64, q.z as f64]);
+        let (cu, cv) = (u.floor(), v.floor());
+        if cu < 0.0
+            || cv < 0.0
+            || cu >= (culling.cols * culling.cell) as f64
+            || cv >= (culling.rows * culling.cell) as f64
+        {
+            return self.pieces.iter().any(hit);
+        }
+        let idx = (cv as usize / culling.cell) * culling.cols + cu as usize / culling.cell;
+        culling.everywhere.iter().chain(culling.cells[idx].iter()).any(|&i| hit(&self.pieces[i]))
+    }
+
     /// For each image row of `camera`, the pieces whose bounding box may be seen in that row, with
     /// the column range it may cover. Exact culling: the projection of a box lying in front of the
     /// camera lies inside the projected bounding rectangle of its 8 corners; a box reaching behind
@@ -160,6 +245,19 @@ impl<'a> RayCaster<'a> {
     }
 }
 
+/// The pieces of a [`RayCaster`] binned by the pixels of a pinhole view (see
+/// [`RayCaster::view_culling`]).
+pub struct ViewCulling {
+    origin: Vector,
+    inv_rot: Rotation,
+    k: Intrinsics,
+    cell: usize,
+    cols: usize,
+    rows: usize,
+    cells: Vec<Vec<usize>>,
+    everywhere: Vec<usize>,
+}
+
 /// The camera-frame direction of pixel (u, v), scaled so that its z component is 1 (so that a
 /// time of impact along it equals the depth).
 pub fn pixel_direction(camera: &Camera, u: usize, v: usize) -> Vector {
@@ -207,7 +305,6 @@ pub fn render(scene: &Scene, camera: &Camera) -> Rendering {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::depth::Intrinsics;
 
     fn camera() -> Camera {
         Camera::looking_down(Intrinsics::new(160, 120, 150.0, 150.0, 79.5, 59.5).unwrap(), 0.8)
@@ -290,6 +387,28 @@ mod tests {
                 proptest::prop_assert!((f.1 - s.1).abs() < 1e-5, "body {} fast {} slow {}", f.0, f.1, s.1);
             }
             proptest::prop_assert_eq!(caster.blocked(&ray, 100.0), slow.is_some());
+        }
+
+        #[test]
+        fn culled_shadow_rays_agree_with_testing_every_piece(
+            x in -0.3f32..0.3, y in -0.3f32..0.3, z in 0.0f32..0.15, px in -0.2f32..0.2,
+        ) {
+            let scene = Scene::new()
+                .with_floor()
+                .with_box_on_floor(1, [0.0, 0.0], [0.1, 0.08, 0.05], 30.0)
+                .with_box_on_floor(2, [0.08, 0.05], [0.05, 0.05, 0.12], -10.0)
+                .with_lying_cylinder(3, [-0.1, 0.0], 0.03, 0.2, 45.0)
+                .with(4, hull(), parry3d::math::Pose::translation(0.05, -0.08, 0.03));
+            let cam = Camera::looking_down(Intrinsics::new(64, 48, 60.0, 60.0, 31.5, 23.5).unwrap(), 0.8);
+            let projector = cam.camera_to_world(Vector::new(px, 0.0, 0.0));
+            let caster = RayCaster::new(&scene);
+            for cell in [1, 4, 16] {
+                let culling = caster.view_culling(projector, cam.pose.rotation, cam.intrinsics, cell);
+                let start = Vector::new(x, y, z);
+                let to = projector - start;
+                let slow = caster.blocked(&Ray::new(start, to / to.length()), to.length());
+                proptest::prop_assert_eq!(caster.blocked_towards(&culling, start), slow, "cell {}", cell);
+            }
         }
     }
 }

@@ -19,7 +19,6 @@
 //! is identical for the same seed whatever the number of threads.
 
 use parry3d::math::Vector;
-use parry3d::query::Ray;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, StandardNormal};
@@ -136,6 +135,9 @@ impl SensorModel {
         let caster = RayCaster::new(scene);
         let projector = camera.camera_to_world(Vector::from(self.baseline));
         let shadows = self.baseline.iter().any(|v| *v != 0.0);
+        // Shadow rays run from a surface point to the projector: bin the pieces by where a view
+        // from the projector (the camera's orientation and intrinsics) sees them.
+        let culling = shadows.then(|| caster.view_culling(projector, camera.pose.rotation, k, 8));
         let cos_limit = self.max_incidence_deg.to_radians().cos();
         let rot = camera.pose.rotation;
         let origin = camera.pose.translation;
@@ -165,12 +167,10 @@ impl SensorModel {
                 if r_rand < self.random_dropout_prob {
                     continue;
                 }
-                if shadows {
+                if let Some(culling) = &culling {
                     let p = origin + rot * (dir * z);
                     let start = p + rot * n * 1e-4;
-                    let to_projector = projector - start;
-                    let dist = to_projector.length();
-                    if caster.blocked(&Ray::new(start, to_projector / dist), dist) {
+                    if caster.blocked_towards(culling, start) {
                         continue;
                     }
                 }
