@@ -15,8 +15,8 @@ fn small_options(kind: ObjectKind, scenes: usize, objects: usize, seed: u64) -> 
     o
 }
 
-fn quantised(d: &DepthMap, scale: f32) -> Vec<u16> {
-    d.data().iter().map(|z| if z.is_finite() { (z / scale).round() as u16 } else { 0 }).collect()
+fn quantised(d: &DepthMap, scale: f64) -> Vec<u16> {
+    d.data().iter().map(|z| if z.is_finite() { (f64::from(*z) / scale).round() as u16 } else { 0 }).collect()
 }
 
 #[test]
@@ -217,4 +217,66 @@ fn bad_truth_files_give_errors_naming_the_file() {
     // Depth decodes at the stored scale.
     let d = read_depth_png(&out.join("scenes/0000/depth.png"), 0.001, (200, 150)).unwrap();
     assert!(d.valid_count() > 100);
+}
+
+/// Every file under `dir`, by relative path, with its bytes.
+fn files_of(dir: &Path) -> std::collections::BTreeMap<String, Vec<u8>> {
+    let mut out = std::collections::BTreeMap::new();
+    let mut stack = vec![dir.to_path_buf()];
+    while let Some(d) = stack.pop() {
+        for e in std::fs::read_dir(&d).unwrap() {
+            let p = e.unwrap().path();
+            if p.is_dir() {
+                stack.push(p);
+            } else {
+                out.insert(p.strip_prefix(dir).unwrap().display().to_string(), std::fs::read(&p).unwrap());
+            }
+        }
+    }
+    out
+}
+
+#[test]
+fn same_options_give_the_same_dataset_byte_for_byte() {
+    let tmp = tempfile::tempdir().unwrap();
+    let (a, b) = (tmp.path().join("a"), tmp.path().join("b"));
+    let mut opts = small_options(ObjectKind::Hinge, 2, 5, 5);
+    opts.command = Some("same command".into());
+    synth_with(&opts, &a, None).unwrap();
+    synth_with(&opts, &b, None).unwrap();
+    let (fa, fb) = (files_of(&a), files_of(&b));
+    assert_eq!(fa.len(), 1 + 2 * 4, "{:?}", fa.keys());
+    for (name, bytes) in &fa {
+        assert!(fb.get(name) == Some(bytes), "{name} differs");
+    }
+}
+
+#[test]
+fn depth_scale_round_trips_exactly_and_reads_like_the_cli() {
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("ds");
+    let ds = synth_with(&small_options(ObjectKind::Nugget, 1, 4, 3), &out, None).unwrap();
+    assert_eq!(ds.meta.depth_scale, 0.001);
+    assert_eq!(ds.meta.clean_depth_scale, Some(0.0001));
+    let text = std::fs::read_to_string(out.join("dataset.toml")).unwrap();
+    assert!(text.contains("depth_scale = 0.001\n") && text.contains("clean_depth_scale = 0.0001\n"), "{text}");
+    // The dataset loader and `detect --depth-scale 0.001` give the same metres, bit for bit.
+    let loaded = ds.load_scene(0).unwrap().depth;
+    let opts = grasptune::depth::ReadOptions { depth_scale: 0.001, ..Default::default() };
+    let cli = grasptune::depth::read_depth(&out.join("scenes/0000/depth.png"), &opts).unwrap();
+    let bits = |d: &DepthMap| d.data().iter().map(|z| z.to_bits()).collect::<Vec<_>>();
+    assert_eq!(bits(&loaded), bits(&cli));
+    // A file written when the scales were f32 holds their widened values: they read as 0.001 again.
+    let legacy = text
+        .replace("depth_scale = 0.001\n", "depth_scale = 0.0010000000474974513\n")
+        .replace("clean_depth_scale = 0.0001\n", "clean_depth_scale = 0.00009999999747378752\n");
+    assert_ne!(legacy, text);
+    std::fs::write(out.join("dataset.toml"), legacy).unwrap();
+    let old = Dataset::open(&out).unwrap();
+    assert_eq!(old.meta.depth_scale, 0.001);
+    assert_eq!(old.meta.clean_depth_scale, Some(0.0001));
+    // A scale that is not an f32's value is kept as written.
+    let odd = text.replace("depth_scale = 0.001\n", "depth_scale = 0.00123456789\n");
+    std::fs::write(out.join("dataset.toml"), odd).unwrap();
+    assert_eq!(Dataset::open(&out).unwrap().meta.depth_scale, 0.00123456789);
 }

@@ -58,14 +58,14 @@ fn read_u16(path: &Path, expected: (usize, usize)) -> Result<(usize, usize, Vec<
 
 /// Writes `depth` as a uint16 PNG: value = round(z / scale), 0 = no reading. Depths that do not fit
 /// (beyond 65534 * scale) are an error, not silently clipped.
-pub fn write_depth_png(path: &Path, depth: &DepthMap, scale: f32) -> Result<()> {
+pub fn write_depth_png(path: &Path, depth: &DepthMap, scale: f64) -> Result<()> {
     let mut data = Vec::with_capacity(depth.data().len());
     for &z in depth.data() {
         if !z.is_finite() {
             data.push(0u16);
             continue;
         }
-        let q = (z / scale).round();
+        let q = (f64::from(z) / scale).round();
         if !(1.0..=65534.0).contains(&q) {
             return Err(Error::format(path, format!("depth {z} m does not fit a uint16 PNG at scale {scale} m")));
         }
@@ -77,9 +77,11 @@ pub fn write_depth_png(path: &Path, depth: &DepthMap, scale: f32) -> Result<()> 
 }
 
 /// Reads a uint16 depth PNG written by [`write_depth_png`] (or a sensor): metres = value * scale, 0 = NaN.
-pub fn read_depth_png(path: &Path, scale: f32, expected: (usize, usize)) -> Result<DepthMap> {
+/// The product is taken in `f64` and rounded once to `f32`, as `grasptune detect --depth-scale`
+/// reads a PNG, so both give the same metres bit for bit.
+pub fn read_depth_png(path: &Path, scale: f64, expected: (usize, usize)) -> Result<DepthMap> {
     let (w, h, raw) = read_u16(path, expected)?;
-    let data = raw.into_iter().map(|v| if v == 0 { f32::NAN } else { v as f32 * scale }).collect();
+    let data = raw.into_iter().map(|v| if v == 0 { f32::NAN } else { (f64::from(v) * scale) as f32 }).collect();
     DepthMap::new(w, h, data)
 }
 

@@ -45,10 +45,11 @@ pub struct DatasetMeta {
     /// Length unit of every number in the dataset: always `"m"`.
     pub units: String,
     /// Metres per unit of `depth.png` (0.001 = millimetres, 0.0001 = the ARC frames' 0.1 mm).
-    pub depth_scale: f32,
+    /// An `f64`, like the CLI's `--depth-scale`, so that `0.001` is written and read exactly.
+    pub depth_scale: f64,
     /// Metres per unit of `clean_depth.png`, when scenes have one.
     #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub clean_depth_scale: Option<f32>,
+    pub clean_depth_scale: Option<f64>,
     /// Camera intrinsics shared by all scenes (a scene's `intrinsics.json` overrides them).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub intrinsics: Option<Intrinsics>,
@@ -69,7 +70,19 @@ pub struct DatasetMeta {
     pub generator: Option<GeneratorInfo>,
 }
 
-fn check_scale(path: &Path, name: &str, s: f32) -> Result<()> {
+/// A scale read from a file written when scales were `f32`: such a file may hold the `f32`'s
+/// exact value (`0.0010000000474974513` for 0.001). A value that is exactly an `f32` is taken as
+/// the shortest decimal of that `f32` (0.001); any other value is kept as written.
+fn undo_f32_widening(s: f64) -> f64 {
+    let f = s as f32;
+    if f64::from(f) == s && f.is_finite() {
+        f.to_string().parse().unwrap_or(s)
+    } else {
+        s
+    }
+}
+
+fn check_scale(path: &Path, name: &str, s: f64) -> Result<()> {
     if s.is_finite() && s > 0.0 && s <= 1.0 {
         Ok(())
     } else {
@@ -80,8 +93,10 @@ fn check_scale(path: &Path, name: &str, s: f32) -> Result<()> {
 impl DatasetMeta {
     /// Parses and validates `dataset.toml` text; errors name `path` and the key.
     pub fn parse(path: &Path, text: &str) -> Result<DatasetMeta> {
-        let meta: DatasetMeta =
+        let mut meta: DatasetMeta =
             toml::from_str(text).map_err(|e| Error::Config { path: path.into(), reason: e.to_string() })?;
+        meta.depth_scale = undo_f32_widening(meta.depth_scale);
+        meta.clean_depth_scale = meta.clean_depth_scale.map(undo_f32_widening);
         meta.validate(path)?;
         Ok(meta)
     }

@@ -37,9 +37,9 @@ pub struct SynthOptions {
     /// The sensor model.
     pub sensor: SensorModel,
     /// Metres per unit of `depth.png`.
-    pub depth_scale: f32,
+    pub depth_scale: f64,
     /// Metres per unit of `clean_depth.png`.
-    pub clean_depth_scale: f32,
+    pub clean_depth_scale: f64,
     /// The command line recorded in `dataset.toml` (default: the `grasptune synth` equivalent).
     pub command: Option<String>,
 }
