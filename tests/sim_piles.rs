@@ -301,3 +301,48 @@ fn plastic_part_grooves_are_real_geometry_seen_by_the_camera() {
         assert!(in_groove * 50 > zs.len(), "grooves cover {in_groove} of {} pixels", zs.len());
     }
 }
+
+#[test]
+fn sensor_holes_are_seeded_round_patches_of_the_calibrated_size() {
+    let scene = Scene::new().with_floor();
+    let cam = floor_camera(0.8);
+    let truth = render(&scene, &cam);
+    let holes_only = SensorModel { quantisation: 0.0, ..SensorModel::ideal() };
+    let sensor = SensorModel {
+        hole_density: SensorModel::default().hole_density,
+        hole_radius_px: SensorModel::default().hole_radius_px,
+        ..holes_only.clone()
+    };
+    assert_eq!(holes_only.apply(&scene, &cam, &truth, 1).valid_count(), 160 * 120, "no holes without a density");
+    let lost = |seed: u64| -> Vec<bool> {
+        // Several frames' worth of pixels, so that the fraction is steady.
+        sensor.apply(&scene, &cam, &truth, seed).data().iter().map(|z| z.is_nan()).collect()
+    };
+    let a = lost(3);
+    assert_eq!(a, lost(3), "same seed, same holes");
+    assert_ne!(a, lost(4), "another seed, other holes");
+    let frames: Vec<Vec<bool>> = (10..30).map(lost).collect();
+    let n: usize = frames.iter().map(|f| f.len()).sum();
+    let dropped: usize = frames.iter().map(|f| f.iter().filter(|x| **x).count()).sum();
+    // Expected cover: 1 - exp(-density * pi * E[r^2]) with r uniform in [1.5, 6] px: about 4.8 %.
+    let frac = dropped as f64 / n as f64;
+    assert!((0.03..0.07).contains(&frac), "holes cover {frac}");
+    // Patches, not isolated pixels: nearly every lost pixel has a lost 4-neighbour.
+    let (w, h) = (160, 120);
+    let mut lonely = 0;
+    for f in &frames {
+        for v in 0..h {
+            for u in 0..w {
+                let i = v * w + u;
+                let nb =
+                    (u > 0 && f[i - 1]) || (u + 1 < w && f[i + 1]) || (v > 0 && f[i - w]) || (v + 1 < h && f[i + w]);
+                lonely += (f[i] && !nb) as usize;
+            }
+        }
+    }
+    assert!(lonely * 20 < dropped, "{lonely} of {dropped} lost pixels are isolated");
+    let bad = SensorModel { hole_density: 0.5, ..SensorModel::default() }.validate().unwrap_err().to_string();
+    assert!(bad.contains("sensor.hole_density"), "{bad}");
+    let bad = SensorModel { hole_radius_px: [3.0, 2.0], ..SensorModel::default() }.validate().unwrap_err().to_string();
+    assert!(bad.contains("sensor.hole_radius_px"), "{bad}");
+}

@@ -10,13 +10,40 @@
 //!    `max_incidence_deg`, the pattern is too stretched to decode; dropped with `steep_dropout_prob`.
 //! 4. **Depth edges**: a pixel whose 4-neighbour depth differs by more than `edge_jump` mixes two
 //!    surfaces in the decoding window; dropped with `edge_dropout_prob`.
-//! 5. **Random dropouts** with `random_dropout_prob` (specular glints, decoding failures).
+//! 5. **Holes**: round patches (radius `hole_radius_px`, `hole_density` per pixel) and single
+//!    pixels (`random_dropout_prob`) where decoding fails: speckle, glints, dark spots.
 //! 6. **Noise**: Gaussian with standard deviation `noise_std_at_1m * z^2` (triangulation error grows
 //!    with the square of the distance).
 //! 7. **Quantisation** to multiples of `quantisation` metres, as a uint16 depth image stores them.
 //!
-//! The random draws come from a ChaCha8 stream per image row seeded from `(seed, row)`, so a frame
-//! is identical for the same seed whatever the number of threads.
+//! The random draws come from a ChaCha8 stream per image row seeded from `(seed, row)`, and the
+//! hole centres from a hash of `(seed, pixel)`, so a frame is identical for the same seed whatever
+//! the number of threads.
+//!
+//! **Calibration of the dropouts** against the real SR300 frames in `data/arc-robot-vision`
+//! (three frames, each with its empty-tote background). They lose 24-38 % of their pixels, but most
+//! of that is out of range: where the empty tote's frame reads nothing either (beyond the tote, far
+//! or dark surfaces; 25-35 % of each image, 48-94 % missing there), which has no counterpart in the
+//! simulated bin. Comparable are the pixels where the background reads (the tote floor and walls,
+//! with the objects on them) and, in simulation, the bin's area (walls included):
+//!
+//! | invalid pixels (%) | real: suction / jaw 0 / jaw 1 | before (75 deg, no holes) | now |
+//! |---|---|---|---|
+//! | where comparable | 12.2 / 8.9 / 3.9 | 16-23 | 6.5-14 |
+//! | on and within 5 px of objects | 12.0 / 14.2 / 16.4 | 6.5-16 | 8.7-17 |
+//! | bare floor and walls (> 5 px from objects) | 12.4 / 8.1 / 2.8 | 18-32 | 5.7-8.6 |
+//! | ... in holes of 1-4 px (near objects) | 0.1 / 0.8 / 0.8 | 0.8-2.3 | 0.4-1.0 |
+//! | ... in holes of 5-50 px (near objects) | 1.0 / 4.1 / 3.9 | 0.7-3.1 | 2.1-6.1 |
+//! | ... in holes of 51-500 px (near objects) | 2.9 / 7.5 / 11.8 | 1.8-5.9 | 4.5-7.5 |
+//!
+//! (simulated: 20 nuggets, bananas, soap bottles, mayonnaise packets and hinges, pile and sensor
+//! seed 7). The real holes are connected patches of 5-500 pixels and 2-5 px wide bands along object
+//! outlines, not isolated pixels; the tote's walls read. So: holes of radius 1.5-6 px at a density of
+//! 0.001 per pixel, edge pixels lost with probability 0.8 (a contiguous band, not a speckled line),
+//! isolated dropouts down from 0.1 % to 0.03 %, and surfaces lost beyond 82 degrees of incidence
+//! (at 75 the bin's vertical walls, seen at 73-80 degrees, were a speckled band covering a fifth of
+//! the bin). Large patches where a whole object does not read (dark or shiny material, up to 10 %
+//! of the tote in the suction frame) are not modelled.
 
 use parry3d::math::Vector;
 use rand::{Rng, SeedableRng};
@@ -50,6 +77,11 @@ pub struct SensorModel {
     pub edge_dropout_prob: f32,
     /// Probability that any pixel is lost.
     pub random_dropout_prob: f32,
+    /// Expected number of holes (small round patches where decoding fails: speckle, glints,
+    /// dark spots) starting per pixel.
+    pub hole_density: f32,
+    /// Smallest and largest hole radius (pixels); each hole's radius is drawn uniformly between them.
+    pub hole_radius_px: [f32; 2],
     /// Nearest valid reading (m).
     pub min_range: f32,
     /// Farthest valid reading (m).
@@ -63,12 +95,14 @@ impl Default for SensorModel {
         SensorModel {
             noise_std_at_1m: 0.001,
             quantisation: 0.001,
-            max_incidence_deg: 75.0,
+            max_incidence_deg: 82.0,
             steep_dropout_prob: 0.9,
             baseline: [0.10, 0.0, 0.0],
             edge_jump: 0.01,
-            edge_dropout_prob: 0.3,
-            random_dropout_prob: 0.001,
+            edge_dropout_prob: 0.8,
+            random_dropout_prob: 0.0003,
+            hole_density: 0.001,
+            hole_radius_px: [1.5, 6.0],
             min_range: 0.2,
             max_range: 3.0,
         }
@@ -87,6 +121,8 @@ impl SensorModel {
             edge_jump: f32::INFINITY,
             edge_dropout_prob: 0.0,
             random_dropout_prob: 0.0,
+            hole_density: 0.0,
+            hole_radius_px: [1.0, 1.0],
             min_range: 0.0,
             max_range: f32::INFINITY,
         }
@@ -118,6 +154,19 @@ impl SensorModel {
                 return Err(Error::param(name, format!("must be a probability in [0, 1], got {p}")));
             }
         }
+        if !(0.0..=0.01).contains(&self.hole_density) {
+            return Err(Error::param(
+                "sensor.hole_density",
+                format!("must be in [0, 0.01] per pixel, got {}", self.hole_density),
+            ));
+        }
+        let [r0, r1] = self.hole_radius_px;
+        if !(r0.is_finite() && r1.is_finite() && r0 >= 0.0 && r0 <= r1 && r1 <= 50.0) {
+            return Err(Error::param(
+                "sensor.hole_radius_px",
+                format!("must be [min, max] with 0 <= min <= max <= 50, got {:?}", self.hole_radius_px),
+            ));
+        }
         if self.baseline.iter().any(|v| !v.is_finite()) {
             return Err(Error::param("sensor.baseline", "must be finite"));
         }
@@ -142,6 +191,7 @@ impl SensorModel {
         let rot = camera.pose.rotation;
         let origin = camera.pose.translation;
 
+        let holes = self.holes(w, h, seed);
         let mut out = vec![f32::NAN; w * h];
         out.par_chunks_mut(w).enumerate().for_each(|(v, row)| {
             let mut rng = ChaCha8Rng::seed_from_u64(row_seed(seed, v));
@@ -164,7 +214,7 @@ impl SensorModel {
                 if r_edge < self.edge_dropout_prob && self.on_depth_edge(clean, w, h, u, v) {
                     continue;
                 }
-                if r_rand < self.random_dropout_prob {
+                if r_rand < self.random_dropout_prob || holes[i] {
                     continue;
                 }
                 if let Some(culling) = &culling {
@@ -182,6 +232,42 @@ impl SensorModel {
             }
         });
         DepthMap::new(w, h, out).expect("sensor output has the rendering's size")
+    }
+
+    /// The pixels inside holes: hole centres are drawn per pixel from a hash of `(seed, u, v)`
+    /// (not from the row streams, so that a hole can reach into the rows around it), then each
+    /// disc is painted.
+    fn holes(&self, w: usize, h: usize, seed: u64) -> Vec<bool> {
+        let mut mask = vec![false; w * h];
+        if self.hole_density <= 0.0 {
+            return mask;
+        }
+        let [r0, r1] = self.hole_radius_px;
+        let unit = |x: u64| (x >> 40) as f32 / (1u64 << 24) as f32;
+        for v in 0..h {
+            for u in 0..w {
+                let x = row_seed(seed ^ 0x05EE_D0F4_01E5, v * w + u);
+                if unit(x) >= self.hole_density {
+                    continue;
+                }
+                let r = r0 + (r1 - r0) * unit(row_seed(x, 1));
+                let reach = r.floor() as i64;
+                for dv in -reach..=reach {
+                    for du in -reach..=reach {
+                        let (uu, vv) = (u as i64 + du, v as i64 + dv);
+                        if (du * du + dv * dv) as f32 <= r * r
+                            && uu >= 0
+                            && vv >= 0
+                            && (uu as usize) < w
+                            && (vv as usize) < h
+                        {
+                            mask[vv as usize * w + uu as usize] = true;
+                        }
+                    }
+                }
+            }
+        }
+        mask
     }
 
     fn on_depth_edge(&self, clean: &[f32], w: usize, h: usize, u: usize, v: usize) -> bool {
