@@ -6,6 +6,7 @@
 //! decoders), `mask_io`, `write`, `intrinsics_io`, `background`, `floor`, `workspace`.
 
 pub mod background;
+pub mod components;
 pub mod floor;
 mod intrinsics;
 mod intrinsics_io;

@@ -6,37 +6,12 @@
 //! (`pi r^2`) cannot seal and are dropped; the rest are renumbered 1.. keeping their order.
 
 use super::working::Cloud;
+use crate::depth::components::label_4_connected;
 
 /// 4-connected components of `mask`, labelled 1.. in raster order of their first pixel (0 = off the
 /// mask); returns the labels and how many there are.
 pub fn label_components(mask: &[bool], width: usize, height: usize) -> (Vec<u32>, u32) {
-    let mut labels = vec![0u32; mask.len()];
-    let mut stack: Vec<usize> = Vec::new();
-    let mut next = 0u32;
-    for start in 0..mask.len() {
-        if !mask[start] || labels[start] != 0 {
-            continue;
-        }
-        next += 1;
-        labels[start] = next;
-        stack.push(start);
-        while let Some(i) = stack.pop() {
-            let (u, v) = (i % width, i / width);
-            let neighbours = [
-                (v > 0).then(|| i - width),
-                (u > 0).then(|| i - 1),
-                (u + 1 < width).then(|| i + 1),
-                (v + 1 < height).then(|| i + width),
-            ];
-            for q in neighbours.into_iter().flatten() {
-                if mask[q] && labels[q] == 0 {
-                    labels[q] = next;
-                    stack.push(q);
-                }
-            }
-        }
-    }
-    (labels, next)
+    label_4_connected(width, height, |i| mask[i], |_, _| true)
 }
 
 /// One flat region of the working image.

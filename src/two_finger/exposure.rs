@@ -14,6 +14,8 @@
 //! others. One view cannot tell "lies on" from "stands taller beside"; both count, so the estimator
 //! prefers what is locally on top. Holes (no reading) are no border step either way.
 
+use crate::depth::components::label_4_connected;
+
 /// Surface labels of a working grid and each surface's exposure.
 #[derive(Clone, Debug, Default)]
 pub struct Exposure {
@@ -87,34 +89,7 @@ impl Exposure {
 /// readings whose depths differ by less than `step` share a label, 1.. in raster order of their
 /// first sample; 0 = no reading.
 pub fn label_surfaces(depth: &[f32], width: usize, height: usize, step: f32) -> Vec<u32> {
-    let mut labels = vec![0u32; depth.len()];
-    let mut stack: Vec<usize> = Vec::new();
-    let mut next = 0u32;
-    for start in 0..depth.len() {
-        if depth[start].is_nan() || labels[start] != 0 {
-            continue;
-        }
-        next += 1;
-        labels[start] = next;
-        stack.push(start);
-        while let Some(i) = stack.pop() {
-            let (x, y) = (i % width, i / width);
-            let neighbours = [
-                (y > 0).then(|| i - width),
-                (x > 0).then(|| i - 1),
-                (x + 1 < width).then(|| i + 1),
-                (y + 1 < height).then(|| i + width),
-            ];
-            for q in neighbours.into_iter().flatten() {
-                // NaN fails the comparison: holes join nothing.
-                if labels[q] == 0 && (depth[q] - depth[i]).abs() < step {
-                    labels[q] = next;
-                    stack.push(q);
-                }
-            }
-        }
-    }
-    labels
+    label_4_connected(width, height, |i| !depth[i].is_nan(), |i, q| (depth[q] - depth[i]).abs() < step).0
 }
 
 #[cfg(test)]

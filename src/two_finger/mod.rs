@@ -200,7 +200,7 @@ pub fn detect(
                 proximity: norm.proximity(g.pair.z_top as f64),
                 height: norm.height(g.pair.convex_height as f64),
                 linearity: g.pair.linearity as f64,
-                exposure: if params.weight_exposure > 0.0 { surfaces.at(i, j) as f64 } else { 1.0 },
+                exposure: surfaces.at(i, j) as f64, // 1 everywhere when not measured
             };
             (weighted_score([parts.proximity, parts.height, parts.linearity, parts.exposure], weights), parts)
         })
