@@ -125,27 +125,14 @@ impl<'a> RayCaster<'a> {
             everywhere: Vec::new(),
         };
         for (i, p) in self.pieces.iter().enumerate() {
-            let (mut u0, mut u1, mut v0, mut v1) = (f64::MAX, f64::MIN, f64::MAX, f64::MIN);
-            let mut behind = false;
-            for c in 0..8 {
-                let corner = Vector::new(
-                    if c & 1 == 0 { p.aabb.mins.x } else { p.aabb.maxs.x },
-                    if c & 2 == 0 { p.aabb.mins.y } else { p.aabb.maxs.y },
-                    if c & 4 == 0 { p.aabb.mins.z } else { p.aabb.maxs.z },
-                );
-                let q = inv_rot * (corner - origin);
-                if q.z <= 1e-6 {
-                    behind = true;
-                    break;
-                }
-                let [u, v] = k.project([q.x as f64, q.y as f64, q.z as f64]);
-                (u0, u1, v0, v1) = (u0.min(u), u1.max(u), v0.min(v), v1.max(v));
-            }
             // Boxes reaching behind the view, or beyond its image, are tested for every ray.
-            if behind || u0 < 0.0 || v0 < 0.0 || u1 > (cols * cell) as f64 - 1.0 || v1 > (rows * cell) as f64 - 1.0 {
+            let bounds = projected_bounds(&p.aabb, |corner| inv_rot * (corner - origin), &k);
+            let Some((u0, u1, v0, v1)) = bounds.filter(|&(u0, u1, v0, v1)| {
+                !(u0 < 0.0 || v0 < 0.0 || u1 > (cols * cell) as f64 - 1.0 || v1 > (rows * cell) as f64 - 1.0)
+            }) else {
                 culling.everywhere.push(i);
                 continue;
-            }
+            };
             // One pixel of margin for rounding.
             let cu0 = ((u0 - 1.0).max(0.0) as usize / cell).min(cols - 1);
             let cu1 = ((u1 + 1.0).max(0.0) as usize / cell).min(cols - 1);
@@ -201,36 +188,21 @@ impl<'a> RayCaster<'a> {
         let (w, h) = (k.width, k.height);
         let mut rows = vec![Vec::new(); h];
         for (i, p) in self.pieces.iter().enumerate() {
-            let (mut u0, mut u1, mut v0, mut v1) = (f64::MAX, f64::MIN, f64::MAX, f64::MIN);
-            let mut behind = false;
-            for c in 0..8 {
-                let corner = Vector::new(
-                    if c & 1 == 0 { p.aabb.mins.x } else { p.aabb.maxs.x },
-                    if c & 2 == 0 { p.aabb.mins.y } else { p.aabb.maxs.y },
-                    if c & 4 == 0 { p.aabb.mins.z } else { p.aabb.maxs.z },
-                );
-                let q = camera.world_to_camera(corner);
-                if q.z <= 1e-6 {
-                    behind = true;
-                    break;
+            let (cu0, cu1, cv0, cv1) = match projected_bounds(&p.aabb, |corner| camera.world_to_camera(corner), &k) {
+                None => (0, w - 1, 0, h - 1),
+                Some((u0, u1, v0, v1)) => {
+                    // One pixel of margin for rounding.
+                    let clamp = |x: f64, n: usize| (x.max(0.0) as usize).min(n - 1);
+                    if u1 < -1.0 || v1 < -1.0 || u0 > w as f64 || v0 > h as f64 {
+                        continue;
+                    }
+                    (
+                        clamp(u0.floor() - 1.0, w),
+                        clamp(u1.ceil() + 1.0, w),
+                        clamp(v0.floor() - 1.0, h),
+                        clamp(v1.ceil() + 1.0, h),
+                    )
                 }
-                let [u, v] = k.project([q.x as f64, q.y as f64, q.z as f64]);
-                (u0, u1, v0, v1) = (u0.min(u), u1.max(u), v0.min(v), v1.max(v));
-            }
-            let (cu0, cu1, cv0, cv1) = if behind {
-                (0, w - 1, 0, h - 1)
-            } else {
-                // One pixel of margin for rounding.
-                let clamp = |x: f64, n: usize| (x.max(0.0) as usize).min(n - 1);
-                if u1 < -1.0 || v1 < -1.0 || u0 > w as f64 || v0 > h as f64 {
-                    continue;
-                }
-                (
-                    clamp(u0.floor() - 1.0, w),
-                    clamp(u1.ceil() + 1.0, w),
-                    clamp(v0.floor() - 1.0, h),
-                    clamp(v1.ceil() + 1.0, h),
-                )
             };
             for row in rows.iter_mut().take(cv1 + 1).skip(cv0) {
                 row.push((i, cu0, cu1));
@@ -300,6 +272,27 @@ pub fn render(scene: &Scene, camera: &Camera) -> Rendering {
         },
     );
     Rendering { depth: DepthMap::new(w, h, depth).expect("rendered size matches intrinsics"), instance, normal }
+}
+
+/// The pixel rectangle `(u0, u1, v0, v1)` that the projections of `aabb`'s 8 corners span in a
+/// view with intrinsics `k`, `to_camera` taking a world point into that view's camera frame; `None`
+/// when a corner lies on or behind the camera plane (the box may then be seen anywhere).
+fn projected_bounds(aabb: &Aabb, to_camera: impl Fn(Vector) -> Vector, k: &Intrinsics) -> Option<(f64, f64, f64, f64)> {
+    let (mut u0, mut u1, mut v0, mut v1) = (f64::MAX, f64::MIN, f64::MAX, f64::MIN);
+    for c in 0..8 {
+        let corner = Vector::new(
+            if c & 1 == 0 { aabb.mins.x } else { aabb.maxs.x },
+            if c & 2 == 0 { aabb.mins.y } else { aabb.maxs.y },
+            if c & 4 == 0 { aabb.mins.z } else { aabb.maxs.z },
+        );
+        let q = to_camera(corner);
+        if q.z <= 1e-6 {
+            return None;
+        }
+        let [u, v] = k.project([q.x as f64, q.y as f64, q.z as f64]);
+        (u0, u1, v0, v1) = (u0.min(u), u1.max(u), v0.min(v), v1.max(v));
+    }
+    Some((u0, u1, v0, v1))
 }
 
 #[cfg(test)]
