@@ -58,7 +58,9 @@ fn tune_writes_config_reports_and_plots_and_the_same_seed_gives_the_same_trials(
     for key in ["[provenance]", "dataset", "seed", "sampler", "tuned_test_score", "default_test_score", "[suction]"] {
         assert!(config.contains(key), "config lacks {key}:\n{config}");
     }
-    assert_eq!(trials_without_seconds(&a.join("trials.csv")).len(), 7, "header + 6 trials");
+    let trials = trials_without_seconds(&a.join("trials.csv"));
+    assert_eq!(trials.len(), 7, "header + 6 trials");
+    assert_trial_0_is_the_default(&trials, &read(&a.join("summary.csv")));
     let out = tune(&b, &[]);
     assert!(out.status.success());
     assert_eq!(trials_without_seconds(&a.join("trials.csv")), trials_without_seconds(&b.join("trials.csv")));
@@ -66,6 +68,42 @@ fn tune_writes_config_reports_and_plots_and_the_same_seed_gives_the_same_trials(
     let again = tune(&a, &[]);
     assert!(!again.status.success());
     assert!(String::from_utf8_lossy(&again.stderr).contains("--resume"));
+}
+
+/// Warm start: trial 0 is the default config, scored on all tuning scenes (the default's
+/// tuning score in summary.csv); `--no-warm-start` lets the sampler choose it.
+fn assert_trial_0_is_the_default(trials: &[Vec<String>], summary: &str) {
+    use grasptune::params::{ParamValue, Tunable};
+    use grasptune::suction::SuctionParams;
+    let (header, row0) = (&trials[0], &trials[1]);
+    let col = |name: &str| header.iter().position(|h| h == name).unwrap_or_else(|| panic!("no column {name}"));
+    assert_eq!(row0[col("id")], "0");
+    let defaults = SuctionParams::default();
+    for spec in SuctionParams::search_space() {
+        let cell = &row0[col(spec.name)];
+        match defaults.get(spec.name).unwrap() {
+            ParamValue::Num(x) => assert_eq!(cell.parse::<f64>().unwrap(), x, "{}", spec.name),
+            ParamValue::Cat(c) => assert_eq!(*cell, c, "{}", spec.name),
+        }
+    }
+    let mut r = csv::Reader::from_reader(summary.as_bytes());
+    let h = r.headers().unwrap().clone();
+    let rec = r.records().next().unwrap().unwrap();
+    let default_tune = &rec[h.iter().position(|x| x == "default_tune").unwrap()];
+    assert_eq!(row0[col("value")].parse::<f64>().unwrap(), default_tune.parse::<f64>().unwrap());
+    assert_eq!(row0[col("pruned")], "false");
+}
+
+#[test]
+fn without_warm_start_the_sampler_chooses_trial_0() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = tune(&dir.path().join("cold"), &["--no-warm-start"]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let trials = trials_without_seconds(&dir.path().join("cold").join("trials.csv"));
+    let header = &trials[0];
+    let col = header.iter().position(|h| h == "variance_threshold").unwrap();
+    let default = grasptune::suction::SuctionParams::default().variance_threshold;
+    assert_ne!(trials[1][col].parse::<f64>().unwrap(), default, "trial 0 should be a Sobol point");
 }
 
 #[test]

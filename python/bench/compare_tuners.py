@@ -11,8 +11,13 @@ piles, never seen by any tuner):
   dropped as soon as a paired test says it is worse than the incumbent), exactly as ``grasptune tune``
   runs its study (no split or export step here: the tuning scenes are given). Racing's first test
   comes after 8 scenes, so with the full run's 8 tuning scenes it never prunes: every gt trial
-  then costs all 8 scenes, as an ``optuna-tpe`` trial does;
+  then costs all 8 scenes, as an ``optuna-tpe`` trial does. Like ``grasptune tune``, every gt study
+  starts from the default config (trial 0: the warm start);
+* ``gt-default-cold``: ``gt-default`` without the warm start (the sampler chooses trial 0 too), to
+  show what the warm start alone is worth;
 * ``optuna-tpe``: Optuna's default sampler (``TPESampler``), every trial scored on all tuning scenes;
+* ``optuna-tpe-warm``: the same with the default config enqueued as its first trial
+  (``study.enqueue_trial``), the warm start an Optuna user could give it by hand;
 * ``optuna-random``: Optuna's ``RandomSampler``, the same way;
 * ``optuna-tpe-wilcoxon``: ``TPESampler`` with ``WilcoxonPruner``, scene by scene in a shuffled order
   per trial, reporting each scene's score, returning the running mean when pruned (Optuna's
@@ -66,7 +71,9 @@ else:
 
 import grasptune  # noqa: E402
 
-OPTUNA_TUNERS = ["optuna-tpe", "optuna-random", "optuna-tpe-wilcoxon"]
+OPTUNA_TUNERS = ["optuna-tpe", "optuna-tpe-warm", "optuna-random", "optuna-tpe-wilcoxon"]
+# gt-default without its warm start (an ablation, not a sampler of its own).
+COLD = "gt-default-cold"
 CSV_FIELDS = [
     "tuner", "object", "hand", "seed", "budget", "test_score", "tune_score", "scene_evals", "trials",
     "tune_scenes", "test_scenes", "run_seconds",
@@ -80,7 +87,8 @@ QUICK = dict(objects=["potato", "hinge"], seeds=1, tune_scenes=6, test_scenes=4,
 
 
 def all_tuners() -> List[str]:
-    return [f"gt-{s}" for s in grasptune.SAMPLERS] + OPTUNA_TUNERS
+    gt = [f"gt-{s}" for s in grasptune.SAMPLERS]
+    return gt[:1] + [COLD] + gt[1:] + OPTUNA_TUNERS
 
 
 # ---------------------------------------------------------------------------------------------------
@@ -89,9 +97,12 @@ def all_tuners() -> List[str]:
 Trial = Tuple[int, bool, float, Dict[str, Any]]
 
 
-def run_grasptune(ev: grasptune.Evaluator, sampler: str, budget: int, seed: int) -> List[Trial]:
-    """The built-in study with racing, up to `budget` scene evaluations (jobs=1: sequential)."""
-    r = ev.tune(sampler, max_scene_evals=budget, seed=seed, racing=True, jobs=1)
+def run_grasptune(ev: grasptune.Evaluator, tuner: str, budget: int, seed: int) -> List[Trial]:
+    """The built-in study with racing, up to `budget` scene evaluations (jobs=1: sequential);
+    warm-started from the defaults except for the `gt-default-cold` ablation."""
+    warm = tuner != COLD
+    sampler = "default" if tuner == COLD else tuner[len("gt-"):]
+    r = ev.tune(sampler, max_scene_evals=budget, seed=seed, racing=True, jobs=1, warm_start=warm)
     return [(t["scene_evals"], t["state"] == "complete", t["value"], t["params"]) for t in r["trials"]]
 
 
@@ -131,7 +142,7 @@ def run_optuna(ev: grasptune.Evaluator, kind: str, budget: int, seed: int) -> Li
     n = len(ev)
     if kind == "optuna-random":
         sampler, pruner = optuna.samplers.RandomSampler(seed=seed), optuna.pruners.NopPruner()
-    elif kind == "optuna-tpe":
+    elif kind in ("optuna-tpe", "optuna-tpe-warm"):
         sampler, pruner = optuna.samplers.TPESampler(seed=seed), optuna.pruners.NopPruner()
     elif kind == "optuna-tpe-wilcoxon":
         sampler, pruner = optuna.samplers.TPESampler(seed=seed), optuna.pruners.WilcoxonPruner(p_threshold=0.1)
@@ -158,6 +169,9 @@ def run_optuna(ev: grasptune.Evaluator, kind: str, budget: int, seed: int) -> Li
         return value
 
     study = optuna.create_study(direction="maximize", sampler=sampler, pruner=pruner)
+    if kind == "optuna-tpe-warm":
+        searched = {s["name"] for s in space}
+        study.enqueue_trial({k: v for k, v in grasptune.default_params(ev.hand).items() if k in searched})
     while spent < budget:
         study.optimize(objective, n_trials=1)
     return log
@@ -247,7 +261,7 @@ def compare(
                     continue
                 t0 = time.perf_counter()
                 if tuner.startswith("gt-"):
-                    trials = run_grasptune(tune_ev, tuner[3:], budgets[-1], seed)
+                    trials = run_grasptune(tune_ev, tuner, budgets[-1], seed)
                 else:
                     trials = run_optuna(tune_ev, tuner, budgets[-1], seed)
                 seconds = time.perf_counter() - t0

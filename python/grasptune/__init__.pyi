@@ -139,12 +139,13 @@ class Evaluator:
         seed: int = 0,
         racing: bool = True,
         jobs: int = 1,
+        warm_start: bool = True,
         progress: Optional[_ProgressCallback] = None,
     ) -> Dict[str, Any]:
         """The built-in tuner's study (sampler + racing) on these scenes, no files: {sampler, seed,
         racing, scene_evals, best: {id, value, params} | None, trials: [{id, state, value,
         scenes_evaluated, scene_evals (cumulative), seconds, params}]}. Budget: max_scene_evals
-        and/or trials."""
+        and/or trials. ``warm_start``: trial 0 is the default config."""
 
 def evaluate(
     source: str,
@@ -175,6 +176,7 @@ def tune(
     objects: Optional[int] = None,
     resume: bool = False,
     racing: bool = True,
+    warm_start: bool = True,
     test_fraction: float = 0.25,
     max_scene_evals: Optional[int] = None,
     max_ms_per_frame: Optional[float] = None,

@@ -24,7 +24,7 @@ use grasptune::objective::{evaluate, evaluate_scene, EvalOptions, EvalScene, Han
 use grasptune::params::{ParamKind, Tunable};
 use grasptune::sim::{Hand, ObjectKind};
 use grasptune::suction::SuctionParams;
-use grasptune::tuning::space::{apply, search_space as tuner_space};
+use grasptune::tuning::space::{apply, as_tuner_params, search_space as tuner_space};
 use grasptune::tuning::{build_scenes, run_tune, ProgressFn, SceneSource, TuneOptions, TuneProgress};
 use grasptune::two_finger::TwoFingerParams;
 use grasptune_tuner::{
@@ -845,12 +845,13 @@ impl PyEvaluator {
     /// scenes). `scenes`: indices to tune on, in evaluation order (None = all). A trial's value is
     /// the mean per-scene score over them, a scene that cannot be scored counting 0, as in `tune`.
     /// `seed` seeds the sampler and the racing; `jobs` trials run at once. `progress(done, total,
-    /// best)` as for `tune` (`total` = `trials`, or None).
+    /// best)` as for `tune` (`total` = `trials`, or None). `warm_start`: trial 0 is the default
+    /// config (as in `tune`); False lets the sampler choose it too.
     ///
     /// Returns {sampler, seed, racing, scene_evals, best: {id, value, params} | None, trials: [{id,
     /// state ("complete"|"pruned"|"failed"), value, scenes_evaluated, scene_evals (cumulative, in
     /// trial order: exact with jobs=1), seconds, params}]}.
-    #[pyo3(signature = (sampler="default", *, max_scene_evals=None, trials=None, scenes=None, seed=0, racing=true, jobs=1, progress=None))]
+    #[pyo3(signature = (sampler="default", *, max_scene_evals=None, trials=None, scenes=None, seed=0, racing=true, jobs=1, warm_start=true, progress=None))]
     #[allow(clippy::too_many_arguments)]
     fn tune<'py>(
         &self,
@@ -862,6 +863,7 @@ impl PyEvaluator {
         seed: u64,
         racing: bool,
         jobs: usize,
+        warm_start: bool,
         progress: Option<&Bound<'py, PyAny>>,
     ) -> PyResult<Bound<'py, PyAny>> {
         let cb = PyProgress::new(progress)?;
@@ -892,6 +894,7 @@ impl PyEvaluator {
             eval: &self.options,
             seed,
             racing,
+            warm_start,
             jobs,
             budget,
             progress: cb.clone(),
@@ -1004,6 +1007,7 @@ struct StudyRun<'a> {
     eval: &'a EvalOptions,
     seed: u64,
     racing: bool,
+    warm_start: bool,
     jobs: usize,
     budget: Budget,
     progress: Arc<PyProgress>,
@@ -1022,6 +1026,10 @@ impl StudyRun<'_> {
             .with_seed(self.seed)
             .with_sampler(sampler)
             .with_observer(Box::new(PyProgressObserver { progress: self.progress.clone(), total: self.total }));
+        if self.warm_start {
+            let default = as_tuner_params(&P::default()).map_err(lib_err)?;
+            study = study.with_enqueued(&default).map_err(|e| GrasptuneError::new_err(format!("tuner: {e}")))?;
+        }
         let objective = EvaluatorObjective { scenes: self.scenes, base: P::default(), wrap, eval: self.eval };
         let racing = if self.racing { RacingConfig::new() } else { RacingConfig::disabled() };
         match study.optimize_racing(&objective, self.idx, &racing, self.budget, self.jobs) {
@@ -1118,9 +1126,10 @@ impl PyProgress {
 /// budget (the run ends sooner when max_scene_evals is reached), `best` the best complete trial's
 /// mean score on the tuning scenes so far (None before the first). An exception it raises stops the
 /// run after that trial and propagates from `tune`; so does Ctrl-C (KeyboardInterrupt), callback or
-/// not. The finished trials stay in the journal: `resume=True` continues the run.
+/// not. The finished trials stay in the journal: `resume=True` continues the run. `warm_start`:
+/// trial 0 is the default config (False: the sampler chooses it, as `--no-warm-start`).
 #[pyfunction]
-#[pyo3(signature = (object=None, hand=None, *, dataset=None, trials=40, sampler="default", seed=0, out=PathBuf::from("reports/tune"), jobs=2, n_scenes=40, scene_seed=0, objects=None, resume=false, racing=true, test_fraction=0.25, max_scene_evals=None, max_ms_per_frame=None, progress=None))]
+#[pyo3(signature = (object=None, hand=None, *, dataset=None, trials=40, sampler="default", seed=0, out=PathBuf::from("reports/tune"), jobs=2, n_scenes=40, scene_seed=0, objects=None, resume=false, racing=true, warm_start=true, test_fraction=0.25, max_scene_evals=None, max_ms_per_frame=None, progress=None))]
 #[allow(clippy::too_many_arguments)]
 fn tune<'py>(
     py: Python<'py>,
@@ -1137,6 +1146,7 @@ fn tune<'py>(
     objects: Option<usize>,
     resume: bool,
     racing: bool,
+    warm_start: bool,
     test_fraction: f64,
     max_scene_evals: Option<u64>,
     max_ms_per_frame: Option<f64>,
@@ -1162,6 +1172,7 @@ fn tune<'py>(
         out,
         resume,
         racing,
+        warm_start,
         max_ms_per_frame,
         test_fraction,
         eval: EvalOptions { seed, ..EvalOptions::default() },

@@ -25,7 +25,8 @@ def test_quick_comparison_writes_every_row_with_the_expected_columns(tmp_path):
         reader = csv.DictReader(f)
         rows = list(reader)
     assert reader.fieldnames == COLUMNS
-    tuners = [f"gt-{s}" for s in grasptune.SAMPLERS] + ["optuna-tpe", "optuna-random", "optuna-tpe-wilcoxon"]
+    gt = [f"gt-{s}" for s in grasptune.SAMPLERS]
+    tuners = gt + ["gt-default-cold", "optuna-tpe", "optuna-tpe-warm", "optuna-random", "optuna-tpe-wilcoxon"]
     objects, budgets = ["potato", "hinge"], [6, 12]
     expected = {(t, o, "0", str(b)) for t in tuners for o in objects for b in budgets}
     assert {(r["tuner"], r["object"], r["seed"], r["budget"]) for r in rows} == expected

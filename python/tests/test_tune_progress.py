@@ -88,6 +88,19 @@ def test_evaluator_tune_spends_the_scene_budget_and_values_match_the_evaluator(h
     assert [t["params"] for t in again["trials"]] == [t["params"] for t in trials]
 
 
+@pytest.mark.parametrize("sampler", ["default", "random"])
+def test_evaluator_tune_starts_from_the_defaults_unless_told_not_to(hinge, sampler):
+    searched = {s["name"] for s in grasptune.search_space("suction")}
+    default = {k: v for k, v in grasptune.default_params("suction").items() if k in searched}
+    warm = hinge.tune(sampler, trials=2, seed=0, scenes=[0, 1])
+    assert warm["trials"][0]["params"] == default
+    assert warm["trials"][1]["params"] != default
+    cold = hinge.tune(sampler, trials=2, seed=0, scenes=[0, 1], warm_start=False)
+    assert cold["trials"][0]["params"] != default
+    # The later points are the same either way: Sobol start points and random draws go by trial id.
+    assert cold["trials"][1]["params"] == warm["trials"][1]["params"]
+
+
 @pytest.mark.parametrize("sampler", grasptune.SAMPLERS)
 def test_every_sampler_runs_on_the_evaluator(hinge, sampler):
     r = hinge.tune(sampler, trials=3, seed=0, scenes=[0, 1])

@@ -62,6 +62,9 @@ pub struct TuneArgs {
     /// Evaluate every trial on every tuning scene (no racing).
     #[arg(long)]
     pub no_racing: bool,
+    /// Let the sampler choose trial 0 too, instead of starting from the default config.
+    #[arg(long)]
+    pub no_warm_start: bool,
     /// Share of scenes held out for testing (and again for choosing the exported config).
     #[arg(long, default_value_t = 0.25, value_name = "F")]
     pub test_fraction: f64,
@@ -102,6 +105,7 @@ pub fn run(args: TuneArgs) -> Result<()> {
             out: out.clone(),
             resume: args.resume,
             racing: !args.no_racing,
+            warm_start: !args.no_warm_start,
             max_ms_per_frame: args.max_ms_per_frame,
             test_fraction: args.test_fraction,
             eval: EvalOptions {

@@ -17,7 +17,7 @@ use grasptune_tuner::{
 use serde::Serialize;
 
 use super::scenes::{build_scenes, SceneSet, SceneSource};
-use super::space::{apply, search_space};
+use super::space::{apply, as_tuner_params, search_space};
 use crate::config::Config;
 use crate::error::{Error, Result};
 use crate::fsutil::write_atomic;
@@ -51,6 +51,9 @@ pub struct TuneOptions {
     pub resume: bool,
     /// Prune configs that a paired test says are worse than the incumbent (irace-style).
     pub racing: bool,
+    /// Start the study from the default config (trial 0), so its best on the tuning scenes is
+    /// never below the default's and racing has a good incumbent from the start.
+    pub warm_start: bool,
     /// Per-frame detection time limit (ms): a scene whose detection takes longer scores 0.
     pub max_ms_per_frame: Option<f64>,
     /// Share of scenes held out for the test report, and for the selection of the exported config.
@@ -335,6 +338,9 @@ fn run_hand<P: HandOps>(
         .with_sampler(sampler)
         .with_observer(Box::new(CsvObserver::new(&trials_csv)))
         .with_observer(Box::new(CallbackObserver { progress: progress.clone(), total }));
+    if opts.warm_start {
+        study = study.with_enqueued(&as_tuner_params(&P::default())?).map_err(tuner_err)?;
+    }
     study = if opts.resume { study.resume_journal(journal) } else { study.with_journal(journal) }.map_err(tuner_err)?;
 
     let base = P::default();

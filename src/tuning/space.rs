@@ -59,6 +59,21 @@ pub fn current<P: Tunable>(p: &P) -> Result<Vec<(String, ParamValue)>> {
     P::search_space().iter().map(|s| Ok((s.name.to_string(), p.get(s.name)?))).collect()
 }
 
+/// `p`'s searchable parameters as tuner params: the point a study enqueues as its trial 0, so
+/// that tuning starts from (and never reports a best below) the config it is meant to improve.
+pub fn as_tuner_params<P: Tunable>(p: &P) -> Result<Params> {
+    let mut out = Params::new();
+    for spec in P::search_space() {
+        let v = match (p.get(spec.name)?, &spec.kind) {
+            (ParamValue::Num(x), ParamKind::Int { .. }) => TunerValue::Int(x.round() as i64),
+            (ParamValue::Num(x), _) => TunerValue::Float(x),
+            (ParamValue::Cat(s), _) => TunerValue::Cat(s),
+        };
+        out.insert(spec.name, v);
+    }
+    Ok(out)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -83,6 +98,21 @@ mod tests {
     fn every_searchable_parameter_maps_to_the_tuner_and_back() {
         round_trip::<TwoFingerParams>();
         round_trip::<SuctionParams>();
+    }
+
+    fn defaults_are_a_point_of_the_space<P: Tunable + PartialEq + std::fmt::Debug>() {
+        // The defaults lie inside their search ranges (else trial 0 would be clamped and not be
+        // the default) and come back unchanged through the tuner.
+        let space = search_space::<P>(&[]).unwrap();
+        let point = as_tuner_params(&P::default()).unwrap();
+        assert_eq!(space.restrict(&point).unwrap(), point, "{} defaults outside their ranges", P::TABLE);
+        assert_eq!(apply(&P::default(), &point).unwrap(), P::default());
+    }
+
+    #[test]
+    fn the_default_configs_are_points_of_their_search_spaces() {
+        defaults_are_a_point_of_the_space::<TwoFingerParams>();
+        defaults_are_a_point_of_the_space::<SuctionParams>();
     }
 
     #[test]

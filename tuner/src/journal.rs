@@ -33,6 +33,9 @@ pub struct JournalHeader {
     pub seed: u64,
     /// The direction.
     pub direction: Direction,
+    /// The unit-cube points of the enqueued first trials (absent in journals without any).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub enqueued: Vec<Vec<f64>>,
 }
 
 #[derive(Serialize, Deserialize)]

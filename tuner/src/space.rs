@@ -348,6 +348,27 @@ impl SearchSpace {
         Ok(out)
     }
 
+    /// `params` as this space would hand them out: every parameter of the space (fixed ones
+    /// at the space's value, searched ones as given, clamped to their bounds) and nothing
+    /// else. Missing, mistyped or unknown-choice searched values are errors, as in
+    /// [`SearchSpace::to_unit`].
+    pub fn restrict(&self, params: &Params) -> Result<Params> {
+        // to_unit checks presence, types and choices.
+        self.to_unit(params)?;
+        let mut out = Params::new();
+        for p in &self.params {
+            let value = match (&p.domain, params.lookup(&p.name)) {
+                (Domain::Fixed { value }, _) => value.clone(),
+                (Domain::Float { low, high, .. }, Ok(ParamValue::Float(x))) => ParamValue::Float(x.clamp(*low, *high)),
+                (Domain::Int { low, high, .. }, Ok(ParamValue::Int(x))) => ParamValue::Int((*x).clamp(*low, *high)),
+                (_, Ok(v)) => v.clone(),
+                (_, Err(e)) => return Err(e),
+            };
+            out.values.insert(p.name.clone(), value);
+        }
+        Ok(out)
+    }
+
     /// Encodes parameters as a unit-cube point (the centre of the bin for integers and
     /// categoricals). Values outside the bounds are clamped.
     pub fn to_unit(&self, params: &Params) -> Result<Vec<f64>> {

@@ -62,6 +62,8 @@ pub struct Study {
     journal: Option<JournalWriter>,
     observers: Vec<Box<dyn Observer>>,
     warnings: Vec<String>,
+    /// Points given by the user for the first trial ids, in order (see [`Study::with_enqueued`]).
+    enqueued: Vec<Trial>,
 }
 
 impl std::fmt::Debug for Study {
@@ -91,6 +93,7 @@ impl Study {
             journal: None,
             observers: Vec::new(),
             warnings: Vec::new(),
+            enqueued: Vec::new(),
         }
     }
 
@@ -115,6 +118,26 @@ impl Study {
     /// Sets the sampler by CLI name (see [`sampler_by_name`]).
     pub fn with_sampler_name(self, name: &str) -> Result<Self> {
         Ok(self.with_sampler(sampler_by_name(name)?))
+    }
+
+    /// Queues `params` as the point of the next enqueued trial id: the first call fixes trial 0,
+    /// the next trial 1, and so on; the sampler proposes the ids after them (Optuna's
+    /// `enqueue_trial`). Used to start every study from a known config, so the study's best is
+    /// never worse on its own scenes than that config. Parameters the space fixes take the
+    /// space's value; searched ones must be present and of the right type, and are clamped to
+    /// their bounds. Must be called before the journal is attached (the journal records them).
+    pub fn with_enqueued(mut self, params: &Params) -> Result<Self> {
+        if self.journal.is_some() || !self.trials.is_empty() || !self.pending.is_empty() {
+            return Err(TunerError::InvalidSetting {
+                what: "enqueue",
+                reason: "enqueue points before the journal and the first ask".into(),
+            });
+        }
+        let unit = self.space.to_unit(params)?;
+        let params = self.space.restrict(params)?;
+        let id = self.enqueued.len() as u64;
+        self.enqueued.push(Trial { id, params, unit });
+        Ok(self)
     }
 
     /// Adds an observer.
@@ -167,6 +190,9 @@ impl Study {
         if h.direction != mine.direction {
             return Err(mismatch("the direction differs".into()));
         }
+        if h.enqueued != mine.enqueued {
+            return Err(mismatch("the enqueued starting points differ".into()));
+        }
         let mut warnings = contents.warnings;
         for t in contents.trials {
             if self.trials.iter().any(|x| x.id == t.id) {
@@ -213,6 +239,7 @@ impl Study {
             sampler: self.sampler.name().to_string(),
             seed: self.seed,
             direction: self.direction,
+            enqueued: self.enqueued.iter().map(|t| t.unit.clone()).collect(),
         }
     }
 
@@ -288,6 +315,12 @@ impl Study {
 
     /// Asks for trial `id` with the given view and registers it as pending.
     fn ask_with(&mut self, id: u64, history: &[Observation], in_flight: &[Vec<f64>]) -> Result<Trial> {
+        if let Some(t) = self.enqueued.get(id as usize) {
+            let trial = t.clone();
+            self.pending.push(trial.clone());
+            self.next_id = self.next_id.max(id + 1);
+            return Ok(trial);
+        }
         let mut rng = ChaCha8Rng::seed_from_u64(self.seed);
         rng.set_stream(id);
         let ctx = SampleContext {

@@ -191,3 +191,61 @@ fn progress_observer_sees_every_trial_once() {
     s.optimize(|p| f.eval(p), 15, 3).unwrap();
     assert_eq!(n.load(Ordering::SeqCst), 15);
 }
+
+fn branin_default() -> grasptune_tuner::Params {
+    grasptune_tuner::Params::new()
+        .with("x0", grasptune_tuner::ParamValue::Float(2.5))
+        .with("x1", grasptune_tuner::ParamValue::Float(7.25))
+}
+
+#[test]
+fn enqueued_points_are_the_first_trials_exactly_then_the_sampler_takes_over() {
+    let f = branin();
+    let far = branin_default().with("x0", grasptune_tuner::ParamValue::Float(99.0));
+    let mut s =
+        Study::new(f.space.clone()).with_seed(3).with_enqueued(&branin_default()).unwrap().with_enqueued(&far).unwrap();
+    s.optimize(|p| f.eval(p), 12, 2).unwrap();
+    let t = s.trials();
+    assert_eq!(t.len(), 12);
+    assert_eq!(t[0].params, branin_default(), "trial 0 is the enqueued point, bit for bit");
+    // Out-of-bounds values are clamped to the space (Branin's x0 is in [-5, 10]).
+    assert_eq!(t[1].params.get_f64("x0").unwrap(), 10.0);
+    // The sampler's own points follow, and they are the ones it proposes without enqueued
+    // points at the same ids (the enqueued trials are ordinary history to it).
+    let mut plain = Study::new(f.space.clone()).with_seed(3);
+    plain.optimize(|p| f.eval(p), 3, 1).unwrap();
+    assert_eq!(t[2].params, plain.trials()[2].params, "Sobol start points are indexed by trial id");
+    assert!(t[2..].iter().all(|x| x.params != branin_default()));
+}
+
+#[test]
+fn enqueued_points_must_fit_the_space_and_come_before_the_journal() {
+    let f = branin();
+    let missing = grasptune_tuner::Params::new().with("x0", grasptune_tuner::ParamValue::Float(1.0));
+    let err = Study::new(f.space.clone()).with_enqueued(&missing).unwrap_err();
+    assert!(err.to_string().contains("x1"), "{err}");
+    let dir = tempfile::tempdir().unwrap();
+    let err = Study::new(f.space.clone())
+        .with_journal(&dir.path().join("j.jsonl"))
+        .unwrap()
+        .with_enqueued(&branin_default())
+        .unwrap_err();
+    assert!(matches!(err, TunerError::InvalidSetting { what: "enqueue", .. }), "{err}");
+}
+
+#[test]
+fn a_resumed_study_must_enqueue_the_same_points() {
+    let f = branin();
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("j.jsonl");
+    let mut s = Study::new(f.space.clone()).with_enqueued(&branin_default()).unwrap().with_journal(&path).unwrap();
+    s.optimize(|p| f.eval(p), 4, 1).unwrap();
+    drop(s);
+    let mut again =
+        Study::new(f.space.clone()).with_enqueued(&branin_default()).unwrap().resume_journal(&path).unwrap();
+    again.optimize(|p| f.eval(p), 6, 1).unwrap();
+    assert_eq!(again.trials().len(), 6);
+    assert_eq!(again.trials()[0].params, branin_default());
+    let err = Study::new(f.space.clone()).resume_journal(&path).unwrap_err();
+    assert!(err.to_string().contains("enqueued"), "{err}");
+}
