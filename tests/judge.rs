@@ -210,7 +210,10 @@ fn fingers_on_steep_sloped_faces_slip_out_of_the_friction_cone() {
 #[test]
 fn an_object_with_another_resting_on_it_is_pinned() {
     let cam = camera();
-    // A 100 x 40 x 30 mm bar with a 40 mm cube resting on its right end.
+    // A 100 g, 100 x 40 x 30 mm bar with a 50 g, 40 mm cube resting on its right end, gripped 30 mm
+    // left of its centre: the cube's weight 60 mm from the grip axis (0.029 N m) and the bar's own
+    // 30 mm off (0.029 N m) are together, times the safety factor 1.25, above the pads' torsional
+    // friction 2 (2/3) mu F r = 0.067 N m; the bar alone (0.037) is not.
     let s = Scene::new().with_floor().with_box_on_floor(1, [0.0, 0.0], [0.1, 0.04, 0.03], 0.0).with(
         2,
         SharedShape::cuboid(0.02, 0.02, 0.02),
@@ -469,7 +472,72 @@ fn suction_lifts_an_object_under_a_light_neighbour_but_not_under_a_heavy_one() {
     let v = judge_suction(&cup, &pile(2.0), &cam, &p);
     assert_eq!(reason(v), Some(FailureReason::Pinned));
     assert_eq!(v.object, Some(1));
-    // The fingers of a two-finger hand are stopped by the light cube all the same (issue: "not pinned").
+    // Fingers at the same place: the light cube levers the bar out of the pads (see
+    // an_object_with_another_resting_on_it_is_pinned).
     let grasp = two_finger(&cam, [-0.03, 0.0, 0.015], Y, 0.06);
     assert_eq!(reason(judge_two_finger(&grasp, &pile(0.05), &cam, &p)), Some(FailureReason::Pinned));
+}
+
+#[test]
+fn fingers_lift_a_light_neighbour_near_the_grip_but_not_a_heavy_one() {
+    // The bar of the test above gripped at its centre, the cube 30 mm to the side: 50 g adds
+    // 0.015 N m (x 1.25 = 0.018, under 0.067) and rides along; 2 kg is more weight than the pads'
+    // friction 2 mu F = 20 N carries (x 1.25: 25.7 N).
+    let cam = camera();
+    let pile = |cube_mass: f32| {
+        let s = Scene::new().with_floor().with_box_on_floor(1, [0.0, 0.0], [0.1, 0.04, 0.03], 0.0).with(
+            2,
+            SharedShape::cuboid(0.02, 0.02, 0.02),
+            Pose::translation(0.03, 0.0, 0.05),
+        );
+        with_props(with_props(s, 1, ObjectKind::Potato, 0.1, 0.5), 2, ObjectKind::Potato, cube_mass, 0.5)
+    };
+    let grasp = two_finger(&cam, [0.0, 0.0, 0.015], Y, 0.06);
+    let p = JudgeParams::default();
+    assert_eq!(judge_two_finger(&grasp, &pile(0.05), &cam, &p), Verdict::success(1));
+    let v = judge_two_finger(&grasp, &pile(2.0), &cam, &p);
+    assert_eq!(reason(v), Some(FailureReason::Pinned));
+    assert_eq!(v.object, Some(1));
+    // With check_pinned off the neighbours are ignored.
+    let off = JudgeParams { check_pinned: false, ..JudgeParams::default() };
+    assert_eq!(judge_two_finger(&grasp, &pile(2.0), &cam, &off), Verdict::success(1));
+}
+
+#[test]
+fn a_cable_hangs_from_the_grip_where_a_rigid_bar_levers_out() {
+    // A 30 g, 300 x 8 x 8 mm body gripped 100 mm left of its centre, a 50 g cube lying across it
+    // 100 mm right of its centre. Rigid (a potato's props): its own weight 0.029 N m (x 1.25 =
+    // 0.037, under 0.067) holds, the cube 200 mm from the grip adds 0.098 N m: pinned. A cable
+    // bends: neither torque reaches the fingers, only the weights (0.79 N against 20 N).
+    let cam = camera();
+    let body = |kind: ObjectKind, with_cube: bool| {
+        let mut s = Scene::new().with_floor().with_box_on_floor(1, [0.0, 0.0], [0.3, 0.008, 0.008], 0.0);
+        if with_cube {
+            s = s.with(2, SharedShape::cuboid(0.02, 0.02, 0.02), Pose::translation(0.1, 0.0, 0.028));
+            s = with_props(s, 2, ObjectKind::Potato, 0.05, 0.5);
+        }
+        with_props(s, 1, kind, 0.03, 0.5)
+    };
+    let grasp = two_finger(&cam, [-0.1, 0.0, 0.004], Y, 0.03);
+    let p = JudgeParams::default();
+    assert_eq!(judge_two_finger(&grasp, &body(ObjectKind::Potato, false), &cam, &p), Verdict::success(1));
+    assert_eq!(
+        reason(judge_two_finger(&grasp, &body(ObjectKind::Potato, true), &cam, &p)),
+        Some(FailureReason::Pinned)
+    );
+    assert_eq!(judge_two_finger(&grasp, &body(ObjectKind::Cable, true), &cam, &p), Verdict::success(1));
+    // A 100 g body gripped near its end, 140 mm from its centre: rigid, it swings out of the pads
+    // (0.137 N m x 1.25 against 0.067); a cable hangs.
+    let heavy = |kind: ObjectKind| {
+        with_props(
+            Scene::new().with_floor().with_box_on_floor(1, [0.0, 0.0], [0.3, 0.008, 0.008], 0.0),
+            1,
+            kind,
+            0.1,
+            0.5,
+        )
+    };
+    let end = two_finger(&cam, [-0.14, 0.0, 0.004], Y, 0.03);
+    assert_eq!(reason(judge_two_finger(&end, &heavy(ObjectKind::Potato), &cam, &p)), Some(FailureReason::Unstable));
+    assert_eq!(judge_two_finger(&end, &heavy(ObjectKind::Cable), &cam, &p), Verdict::success(1));
 }

@@ -97,6 +97,14 @@ impl ObjectKind {
         }
     }
 
+    /// Whether the object bends under its own weight when held at one point (the cables). The
+    /// simulator models it as a rigid chain so that it rests and renders right, but a judge must
+    /// not charge it rigid-body torques: a cable held anywhere hangs from the grip instead of
+    /// levering out of it, and a neighbour lying across it far from the grip bends it there.
+    pub fn is_flexible(self) -> bool {
+        matches!(self, ObjectKind::Cable | ObjectKind::FlatCable)
+    }
+
     /// The hand the paper picked this type with.
     pub fn hand(self) -> Hand {
         match self {

@@ -2,8 +2,9 @@
 //! bodies the simulator placed), never against the noisy depth map the estimator saw.
 //!
 //! - [`judge_two_finger`]: the fingers descend along the camera axis without collision, close along
-//!   the grasp's line onto one object, the contact normals lie inside the friction cone, the object
-//!   is not pinned, and friction holds the object's weight and its gravity torque about the grip axis.
+//!   the grasp's line onto one object, the contact normals lie inside the friction cone, and friction
+//!   holds the object's weight and its gravity torque about the grip axis, and then also the weight
+//!   and torque of what rests on it (else it is pinned).
 //! - [`judge_suction`]: the tool reaches the surface without collision, the approach is within a
 //!   limit of the true normal, the cup's rim lies on one object and in one plane within the seal
 //!   tolerance (SuctionNet's seal score), what rests on the object is light enough to lift with it,
@@ -25,7 +26,7 @@ use parry3d::query::contact;
 use serde::{Deserialize, Serialize};
 
 use crate::error::{Error, Result};
-use crate::sim::scene::ENVIRONMENT;
+use crate::sim::scene::{Body, ENVIRONMENT};
 
 pub use labels::{judge_suction_labels, judge_suction_mask, judge_two_finger_mask};
 pub use reason::FailureReason;
@@ -83,8 +84,9 @@ pub struct JudgeParams {
     /// Position tolerance of the robot (m): the fingers stop this short of the planned depth, and
     /// touching within it is not a collision.
     pub position_tolerance: f64,
-    /// Whether an object with another resting on it counts as a failure ([`FailureReason::Pinned`];
-    /// for suction only when the seal cannot lift both).
+    /// Whether the neighbours resting on the gripped object (or in the way of its lift) load the grip
+    /// when it lifts: a failure ([`FailureReason::Pinned`]) when grip or seal cannot hold their
+    /// weight and torque together with the object's. Off: neighbours are ignored.
     pub check_pinned: bool,
     /// A neighbour touching the target counts as resting on it when the contact normal is within this
     /// angle of vertical (deg).
@@ -200,21 +202,40 @@ impl Verdict {
 /// World up (the scene convention: z up, gravity along -z).
 const UP: Vector = Vector::Z;
 
-/// Whether the object at body `index` is pinned: another object rests on it (touches it with a
-/// contact normal within `pinned_normal_deg` of vertical, on its upper side), or lies in the way of
-/// lifting it straight up by `lift_height`. Neighbours touching it from the side do not pin it.
-pub(crate) fn is_pinned(q: &SceneQuery, index: usize, p: &JudgeParams) -> bool {
-    !pinning_bodies(q, index, p, true).is_empty()
+/// A neighbour's weight that the gripped object carries when it is lifted.
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct Load {
+    /// The neighbour's index in the scene.
+    pub body: usize,
+    /// Its whole weight (N): an upper bound, since part of it may rest on other bodies.
+    pub weight: f32,
+    /// Where its weight acts (world frame): the point of the lifted object's footprint (its
+    /// bounding box seen from above) nearest below the neighbour's centre of mass. A neighbour
+    /// carried whole presses right under its centre of mass; one that rests partly elsewhere
+    /// presses within the lifted object's extent, not beyond it.
+    pub point: Vector,
 }
 
-/// The bodies that pin the object at body `index` (see [`is_pinned`]), as indices into the scene;
-/// with `first_only` the search stops at the first one.
-pub(crate) fn pinning_bodies(q: &SceneQuery, index: usize, p: &JudgeParams, first_only: bool) -> Vec<usize> {
+/// The loads on the object at body `index` when it is lifted: every neighbour that rests on it
+/// (touches it with a contact normal within `pinned_normal_deg` of vertical, on its upper side),
+/// and the first one in the way of lifting it straight up by `lift_height`. Neighbours touching it
+/// from the side do not load it: they are left behind.
+pub(crate) fn resting_loads(q: &SceneQuery, index: usize, p: &JudgeParams) -> Vec<Load> {
     let target = q.body(index);
     let touch = (p.position_tolerance as f32).max(1e-4) * 2.0;
     let cos_limit = (p.pinned_normal_deg as f32).to_radians().cos();
+    let footprint = *q.aabb(index);
+    let load = |j: usize| {
+        let (mass, com) = query::mass_and_com(q.body(j), p.default_density as f32);
+        let point = Vector::new(
+            com.x.clamp(footprint.mins.x, footprint.maxs.x),
+            com.y.clamp(footprint.mins.y, footprint.maxs.y),
+            com.z,
+        );
+        Load { body: j, weight: mass * p.gravity as f32, point }
+    };
     let mut side_neighbours = Vec::new();
-    let mut pinning = Vec::new();
+    let mut loads: Vec<Load> = Vec::new();
     for (j, other) in q.scene.bodies.iter().enumerate() {
         if j == index || other.id == ENVIRONMENT || other.id == target.id {
             continue;
@@ -223,10 +244,7 @@ pub(crate) fn pinning_bodies(q: &SceneQuery, index: usize, p: &JudgeParams, firs
             Ok(Some(c)) => {
                 // normal1 points from the target toward the neighbour (world frame).
                 if c.normal1.dot(UP) >= cos_limit {
-                    pinning.push(j);
-                    if first_only {
-                        return pinning;
-                    }
+                    loads.push(load(j));
                 } else {
                     side_neighbours.push(j);
                 }
@@ -237,17 +255,23 @@ pub(crate) fn pinning_bodies(q: &SceneQuery, index: usize, p: &JudgeParams, firs
         }
     }
     if p.lift_height <= 0.0 {
-        return pinning;
+        return loads;
     }
-    // A neighbour that does not touch the target but overhangs it blocks the lift.
+    // A neighbour that does not touch the target but overhangs it is met during the lift.
     let lift = p.lift_height as f32;
     let blocker = q.cast_shape(target.shape.as_ref(), &target.pose, UP, lift, |j| {
         j == index
             || q.body(j).id == ENVIRONMENT
             || q.body(j).id == target.id
             || side_neighbours.contains(&j)
-            || pinning.contains(&j)
+            || loads.iter().any(|l| l.body == j)
     });
-    pinning.extend(blocker.map(|h| h.index));
-    pinning
+    loads.extend(blocker.map(|h| load(h.index)));
+    loads
+}
+
+/// Whether a body bends rather than levers when held at one point (see
+/// [`crate::sim::ObjectKind::is_flexible`]).
+pub(crate) fn is_flexible(body: &Body) -> bool {
+    body.props.as_ref().is_some_and(|pr| pr.kind.is_flexible())
 }

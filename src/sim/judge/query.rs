@@ -68,6 +68,11 @@ impl<'a> SceneQuery<'a> {
         best
     }
 
+    /// The world-frame bounding box of body `index`.
+    pub fn aabb(&self, index: usize) -> &Aabb {
+        &self.aabbs[index]
+    }
+
     /// The first body that `shape` at `pose`, translated along the unit `dir`, meets within
     /// `max_dist`, skipping the bodies for which `skip(index)` is true. A shape that already overlaps a
     /// body hits it at 0.

@@ -14,14 +14,13 @@
 //! 5. `Leak`: the projected rim must lie in one plane within the seal tolerance (least-squares plane
 //!    of the rim heights along `a`; a groove or ridge under the rim breaks the seal, like
 //!    SuctionNet's seal score; a uniform tilt does not, that is step 3's business).
-//! 6. `Pinned`: the objects resting on the contacted one (or blocking its lift) are held down with it:
-//!    the seal cannot lift their weight together with the object's, `sf * (m + sum m_i) g > F`
-//!    (with seal force `F` as in step 7). Unlike fingers, which must close around the object and
-//!    are stopped by a neighbour lying across it, a cup lifts a 5 g ribbon with another lying on its
-//!    end: the one on top slides off or comes along. With `check_pinned` off, never.
-//! 7. `Drops`: with seal force `F = vacuum * pi r^2` and moment capacity `F r / 2`, the weight and the
+//! 6. `Drops`: with seal force `F = vacuum * pi r^2` and moment capacity `F r / 2`, the weight and the
 //!    gravity torque about the contact must satisfy `sf * (m g / F + tau / (F r / 2)) <= 1` (like
-//!    SuctionNet's wrench score).
+//!    SuctionNet's wrench score). A flexible object (a flat cable) hangs from the cup: no torque.
+//! 7. `Pinned`: the objects resting on the contacted one (or in the way of its lift) come up with it:
+//!    step 6 must hold again with their whole weight added, pressing where they touch it. A cup lifts
+//!    a 5 g ribbon with another lying on its end: the one on top slides off or comes along; a heavy
+//!    one holds it down. The two-finger judge applies the same rule. With `check_pinned` off, never.
 //!
 //! Rim points are sampled at `rim_samples` angles, so a groove narrower than the rim spacing
 //! (`2 pi r / rim_samples`, 1.3 mm by default) can fall between samples.
@@ -30,7 +29,7 @@ use parry3d::math::{Pose, Rotation, Vector};
 use parry3d::shape::Cylinder;
 
 use super::query::{mass_and_com, orthonormal_basis, SceneQuery};
-use super::{pinning_bodies, FailureReason, JudgeParams, Verdict};
+use super::{is_flexible, resting_loads, FailureReason, JudgeParams, Verdict};
 use crate::grasp::SuctionGrasp;
 use crate::sim::scene::{Camera, Scene, ENVIRONMENT};
 
@@ -95,26 +94,33 @@ pub fn judge_suction(g: &SuctionGrasp, scene: &Scene, camera: &Camera, p: &Judge
         return Verdict::failure(FailureReason::Leak, object);
     }
 
-    // 6. Held down by what rests on it.
+    // 6. The seal against weight and gravity torque about the contact.
     let body = q.body(hit.index);
     let (mass, com) = mass_and_com(body, p.default_density as f32);
     let weight = mass * p.gravity as f32;
     let force = p.vacuum_pressure as f32 * std::f32::consts::PI * r * r;
-    if p.check_pinned {
-        let resting: f32 = pinning_bodies(&q, hit.index, p, false)
-            .into_iter()
-            .map(|j| mass_and_com(q.body(j), p.default_density as f32).0 * p.gravity as f32)
-            .sum();
-        if resting > 0.0 && p.safety_factor as f32 * (weight + resting) > force {
-            return Verdict::failure(FailureReason::Pinned, object);
-        }
+    let flexible = is_flexible(body);
+    let torque_of = |at: Vector, w: f32| (at - contact).cross(Vector::new(0.0, 0.0, -w));
+    let own_torque = if flexible { Vector::ZERO } else { torque_of(com, weight) };
+    let seal_load = |w: f32, tau: Vector| p.safety_factor as f32 * (w / force + tau.length() / (force * r / 2.0));
+    if seal_load(weight, own_torque) > 1.0 {
+        return Verdict::failure(FailureReason::Drops, object);
     }
 
-    // 7. The seal against weight and gravity torque about the contact.
-    let torque = (com - contact).cross(Vector::new(0.0, 0.0, -weight)).length();
-    let load = p.safety_factor as f32 * (weight / force + torque / (force * r / 2.0));
-    if load > 1.0 {
-        return Verdict::failure(FailureReason::Drops, object);
+    // 7. What comes up with it.
+    if p.check_pinned {
+        let loads = resting_loads(&q, hit.index, p);
+        if !loads.is_empty() {
+            let carried: f32 = loads.iter().map(|l| l.weight).sum();
+            let load_torque = if flexible {
+                Vector::ZERO
+            } else {
+                loads.iter().map(|l| torque_of(l.point, l.weight)).fold(Vector::ZERO, |acc, t| acc + t)
+            };
+            if seal_load(weight + carried, own_torque + load_torque) > 1.0 {
+                return Verdict::failure(FailureReason::Pinned, object);
+            }
+        }
     }
     Verdict::success(hit.id)
 }

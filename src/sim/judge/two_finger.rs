@@ -17,19 +17,25 @@
 //!    The palm (a slab across both fingers and the opening, `palm_thickness` thick, right behind the
 //!    fingers' `finger_length`) is swept the same way: fingers inserted deeper than they are long
 //!    push the palm into the object's top (`FingerCollision` too).
-//! 3. `Pinned`: another object rests on the gripped one or blocks its lift.
-//! 4. `Slip`: the force each finger applies (along the closing line) must lie in the friction cone
+//! 3. `Slip`: the force each finger applies (along the closing line) must lie in the friction cone
 //!    of the contact normal (half-angle `atan(mu)`), and the two pads' friction `2 mu F` must carry
 //!    the weight.
-//! 5. `Unstable`: the gravity torque about the grip axis (the closing line through the pads) must stay
+//! 4. `Unstable`: the gravity torque about the grip axis (the closing line through the pads) must stay
 //!    below the pads' torsional friction, `2 * (2/3) mu F r` for two uniform circular patches of
-//!    radius `r`: a long object gripped far from its centre of mass swings out.
+//!    radius `r`: a long object gripped far from its centre of mass swings out. Flexible objects
+//!    (cables) hang from the grip instead and carry no torque.
+//! 5. `Pinned`: the neighbours resting on the object or in the way of its lift (their whole weight,
+//!    at the point where they press on it) come up with it, so steps 3 and 4 must hold again with
+//!    their weight and torque added: a light potato on a banana's far end levers it out of the
+//!    fingers, the same potato over the grip rides along. This is the suction judge's rule with the
+//!    fingers' friction in place of the seal; a cable lying across another far from the grip bends
+//!    there and only adds its weight.
 
 use parry3d::math::{Mat3, Pose, Rotation, Vector};
 use parry3d::shape::Cuboid;
 
 use super::query::{mass_and_com, Hit, SceneQuery};
-use super::{is_pinned, FailureReason, JudgeParams, Verdict};
+use super::{is_flexible, resting_loads, FailureReason, JudgeParams, Verdict};
 use crate::grasp::TwoFingerGrasp;
 use crate::sim::scene::{Camera, Scene, ENVIRONMENT};
 
@@ -150,12 +156,7 @@ pub fn judge_two_finger(g: &TwoFingerGrasp, scene: &Scene, camera: &Camera, p: &
     let object = first.id;
     let body = q.body(first.index);
 
-    // 3. Pinned under a neighbour.
-    if p.check_pinned && is_pinned(&q, first.index, p) {
-        return Verdict::failure(FailureReason::Pinned, Some(object));
-    }
-
-    // 4. Friction cones: the first finger pushes along +d, the second along -d; each push must lie
+    // 3. Friction cones: the first finger pushes along +d, the second along -d; each push must lie
     // within atan(mu) of the inward normal (-n) of the surface it presses.
     let mu = body.props.as_ref().map_or(p.default_friction as f32, |pr| pr.friction);
     let cos_cone = 1.0 / (1.0 + mu * mu).sqrt();
@@ -166,23 +167,36 @@ pub fn judge_two_finger(g: &TwoFingerGrasp, scene: &Scene, camera: &Camera, p: &
     let weight = mass * p.gravity as f32;
     let sf = p.safety_factor as f32;
     let grip_force = p.grip_force as f32;
-    if weight * sf > 2.0 * mu * grip_force {
+    let friction = 2.0 * mu * grip_force;
+    if weight * sf > friction {
         return Verdict::failure(FailureReason::Slip, Some(object));
     }
 
-    // 5. Gravity torque about the grip axis: the closing line through the pads' centres. The pads
+    // 4. Gravity torque about the grip axis: the closing line through the pads' centres. The pads
     // are centred on the grasp centre across the finger width unless the contacts say otherwise.
     let half_w = grip.finger.half_extents.y;
     let across =
         (((first.point - grip.tip).dot(grip.e) + (second.point - grip.tip).dot(grip.e)) / 2.0).clamp(-half_w, half_w);
     let axis_point = (first.point + second.point) / 2.0;
     let axis_point = axis_point - grip.e * (axis_point - grip.tip).dot(grip.e) + grip.e * across;
-    let gravity = Vector::new(0.0, 0.0, -weight);
-    let torque = (com - axis_point).cross(gravity).dot(grip.d).abs();
+    // Signed torque of a weight `w` pressing down at `at`, about the grip axis.
+    let torque_of = |at: Vector, w: f32| (at - axis_point).cross(Vector::new(0.0, 0.0, -w)).dot(grip.d);
+    let flexible = is_flexible(body);
+    let own_torque = if flexible { 0.0 } else { torque_of(com, weight) };
     let r = p.contact_patch_radius as f32;
     let capacity = 2.0 * (2.0 / 3.0) * mu * grip_force * r;
-    if torque * sf > capacity {
+    if own_torque.abs() * sf > capacity {
         return Verdict::failure(FailureReason::Unstable, Some(object));
+    }
+
+    // 5. What comes up with it.
+    if p.check_pinned {
+        let loads = resting_loads(&q, first.index, p);
+        let carried: f32 = loads.iter().map(|l| l.weight).sum();
+        let load_torque: f32 = if flexible { 0.0 } else { loads.iter().map(|l| torque_of(l.point, l.weight)).sum() };
+        if (weight + carried) * sf > friction || (own_torque + load_torque).abs() * sf > capacity {
+            return Verdict::failure(FailureReason::Pinned, Some(object));
+        }
     }
     Verdict::success(object)
 }
