@@ -44,6 +44,50 @@ impl<const N: usize> Tile<N> {
     }
 }
 
+/// Pixels whose window sums a stage turns into results together (see [`Batch`]).
+pub const BATCH: usize = 8;
+
+/// The window sums of up to [`BATCH`] pixels of one row, channel by channel: the per-pixel solves
+/// (plane fits, variances) are divisions and square roots, whose latency one pixel at a time leaves
+/// the core waiting; over a batch laid out like this the compiler emits packed instructions, two
+/// pixels per division. Packed and scalar IEEE operations round alike, so a batch's results are the
+/// same floats as one pixel's solve at a time.
+#[derive(Clone, Debug)]
+pub struct Batch<const N: usize> {
+    /// `sums[c][k]`: channel `c` of lane `k`. Lanes from `len` on hold stale or zero sums, whose
+    /// (meaningless, possibly infinite or NaN) results the solvers compute and callers ignore.
+    pub sums: [[f64; BATCH]; N],
+    /// The image column of each lane in use.
+    pub columns: [usize; BATCH],
+    /// Lanes in use.
+    pub len: usize,
+}
+
+impl<const N: usize> Default for Batch<N> {
+    fn default() -> Self {
+        Batch { sums: [[0.0; BATCH]; N], columns: [0; BATCH], len: 0 }
+    }
+}
+
+impl<const N: usize> Batch<N> {
+    /// Adds the sums of the pixel at `column`; true when the batch is then full.
+    #[inline]
+    pub fn push(&mut self, column: usize, sums: [f64; N]) -> bool {
+        let k = self.len;
+        for (channel, x) in self.sums.iter_mut().zip(sums) {
+            channel[k] = x;
+        }
+        self.columns[k] = column;
+        self.len += 1;
+        self.len == BATCH
+    }
+
+    /// The lanes in use with their columns.
+    pub fn lanes(&self) -> impl Iterator<Item = (usize, usize)> + '_ {
+        self.columns[..self.len].iter().copied().enumerate()
+    }
+}
+
 /// Band height (output rows) for windows of at most `halo` pixels of half-size.
 pub fn band_rows(halo: usize) -> usize {
     MIN_BAND_ROWS.max(BAND_HALO_RATIO * halo)

@@ -8,7 +8,7 @@
 
 use rayon::prelude::*;
 
-use super::bands;
+use super::bands::{self, Batch, BATCH};
 use super::normals::{min_valid, Window};
 use super::working::{Cloud, Rect};
 
@@ -44,7 +44,8 @@ fn normal_variance_in_bands(
     };
     let (i0, _, i1, _) = rect;
     bands::for_each_band(&mut out, (w, h), rect, halo, band_rows, sums, |v, row, tile| {
-        for (u, var) in row.iter_mut().enumerate().take(i1).skip(i0) {
+        let mut batch = Batch::default();
+        for u in i0..i1 {
             let i = v * w + u;
             if normals[i][0].is_nan() {
                 continue;
@@ -53,12 +54,42 @@ fn normal_variance_in_bands(
             if s[0] < min_valid(pixels) {
                 continue;
             }
-            let (mx, my, mz) = (s[1] / s[0], s[2] / s[0], s[3] / s[0]);
-            // Clamp the rounding error of nearly identical normals.
-            *var = (1.0 - (mx * mx + my * my + mz * mz)).max(0.0) as f32;
+            if batch.push(u, s) {
+                write_variances(&batch, row);
+                batch.len = 0;
+            }
         }
+        write_variances(&batch, row);
     });
     out
+}
+
+/// The variance `1 - |mean n|^2` of unit normals with sums `[count, Σnx, Σny, Σnz]`.
+#[inline]
+pub fn variance_of(s: &[f64; 4]) -> f32 {
+    let (mx, my, mz) = (s[1] / s[0], s[2] / s[0], s[3] / s[0]);
+    // Clamp the rounding error of nearly identical normals.
+    (1.0 - (mx * mx + my * my + mz * mz)).max(0.0) as f32
+}
+
+/// [`variance_of`] every lane of a batch (channel-major), written branch-free for packed
+/// instructions; the same operations, so the same floats.
+#[inline]
+fn variances(s: &[[f64; BATCH]; 4]) -> [f32; BATCH] {
+    let mut out = [0.0; BATCH];
+    for k in 0..BATCH {
+        let (mx, my, mz) = (s[1][k] / s[0][k], s[2][k] / s[0][k], s[3][k] / s[0][k]);
+        out[k] = (1.0 - (mx * mx + my * my + mz * mz)).max(0.0) as f32;
+    }
+    out
+}
+
+/// Writes the batch's variances into `row` (by column).
+fn write_variances(batch: &Batch<4>, row: &mut [f32]) {
+    let var = variances(&batch.sums);
+    for (k, u) in batch.lanes() {
+        row[u] = var[k];
+    }
 }
 
 /// Flat mask: object pixels whose normal variance is defined and below `threshold`.
@@ -75,6 +106,26 @@ mod tests {
     use proptest::prelude::*;
 
     proptest! {
+        // A batch gives exactly the one-pixel variance's floats.
+        #[test]
+        fn batched_variances_equal_one_pixel_variances(
+            lanes in proptest::collection::vec((1.0f64..50.0, -50.0f64..50.0, -50.0f64..50.0, -50.0f64..50.0), BATCH),
+        ) {
+            let mut s = [[0.0; BATCH]; 4];
+            for (k, &(n, x, y, z)) in lanes.iter().enumerate() {
+                // Sums of n unit normals have a norm of at most n.
+                let scale = n / (x * x + y * y + z * z).sqrt().max(n);
+                for (c, value) in [n, x * scale, y * scale, z * scale].into_iter().enumerate() {
+                    s[c][k] = value;
+                }
+            }
+            let batched = variances(&s);
+            for k in 0..BATCH {
+                let one = variance_of(&[s[0][k], s[1][k], s[2][k], s[3][k]]);
+                prop_assert_eq!(batched[k].to_bits(), one.to_bits(), "lane {}", k);
+            }
+        }
+
         // Taller than a band, with metric windows: the band split must not change any variance (beyond
         // rounding: the prefix sums start at each band's top).
         #[test]

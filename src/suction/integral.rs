@@ -12,8 +12,8 @@
 pub struct Integral<const N: usize> {
     width: usize,
     height: usize,
-    /// At least `(height + 1) x (width + 1)` prefix sums, row-major; row 0 and column 0 are zero. Longer
-    /// when a previous build was larger: the tail is stale and never read.
+    /// `(height + 1) x (width + 1)` prefix sums, row-major; row 0 and column 0 are zero. Its capacity
+    /// is kept from build to build.
     table: Vec<[f64; N]>,
 }
 
@@ -26,32 +26,32 @@ impl<const N: usize> Integral<N> {
         t
     }
 
-    /// [`Integral::build`] into this table's allocation. Every entry read later is written here, so
-    /// the allocation is only zeroed when it grows.
+    /// [`Integral::build`] into this table's allocation, which it only grows: every entry is
+    /// written once, in order, and nothing is zero-filled first (a band's table is most of a
+    /// megabyte, and bands are many per frame).
     pub fn rebuild(&mut self, width: usize, height: usize, value: impl Fn(usize, usize) -> Option<[f64; N]>) {
         let stride = width + 1;
-        let len = stride * (height + 1);
-        if self.table.len() < len {
-            self.table.resize(len, [0.0; N]);
-        }
         self.width = width;
         self.height = height;
-        self.table[..stride].fill([0.0; N]);
+        self.table.clear();
+        self.table.reserve(stride * (height + 1));
+        self.table.resize(stride, [0.0; N]);
         for v in 0..height {
-            let (above, rest) = self.table[v * stride..].split_at_mut(stride);
-            let this = &mut rest[..stride];
-            this[0] = [0.0; N];
+            let above = self.table.len() - stride;
+            self.table.push([0.0; N]);
             // Prefix along the row, plus the table row above: the sum over [0, u + 1) x [0, v + 1).
+            // A hole adds +0.0, the same as adding nothing: `run` starts at +0.0 and a sum is -0.0
+            // only when both terms are, so `run` is never -0.0, and `x + 0.0 == x` for every other x.
             let mut run = [0.0; N];
-            for (u, (t, a)) in this[1..].iter_mut().zip(&above[1..]).enumerate() {
-                if let Some(x) = value(u, v) {
-                    for c in 0..N {
-                        run[c] += x[c];
-                    }
-                }
+            for u in 0..width {
+                let x = value(u, v).unwrap_or([0.0; N]);
+                let a = self.table[above + 1 + u];
+                let mut t = [0.0; N];
                 for c in 0..N {
+                    run[c] += x[c];
                     t[c] = run[c] + a[c];
                 }
+                self.table.push(t);
             }
         }
     }

@@ -11,7 +11,7 @@
 //! into the surface: `normalize(-a, -b, 1)`, i.e. the plane's normal `normalize(a, b, -1)` (which points
 //! toward the camera) negated. For a surface facing the camera it is about (0, 0, 1).
 
-use super::bands;
+use super::bands::{self, Batch, BATCH};
 use super::working::{Cloud, Rect};
 
 /// Side of a square window, in pixels or in metres (converted at each pixel's own depth).
@@ -103,7 +103,8 @@ fn estimate_in_bands(cloud: &Cloud, window: Window, rect: Rect, halo: usize, ban
     };
     let (i0, _, i1, _) = rect;
     bands::for_each_band(&mut out, (w, h), rect, halo, band_rows, moments, |v, row, tile| {
-        for (u, n) in row.iter_mut().enumerate().take(i1).skip(i0) {
+        let mut batch = Batch::default();
+        for u in i0..i1 {
             let z = cloud.depth[v * w + u];
             if z.is_nan() {
                 continue;
@@ -112,12 +113,53 @@ fn estimate_in_bands(cloud: &Cloud, window: Window, rect: Rect, halo: usize, ban
             if m[0] < min_valid(pixels) {
                 continue;
             }
-            if let Some(a) = plane_approach(&m) {
-                *n = a;
+            if batch.push(u, m) {
+                write_planes(&batch, row);
+                batch.len = 0;
             }
         }
+        write_planes(&batch, row);
     });
     out
+}
+
+/// Solves the batch's plane fits and writes the approaches that exist into `row` (by column).
+fn write_planes(batch: &Batch<9>, row: &mut [[f32; 3]]) {
+    let (approach, ok) = plane_approaches(&batch.sums);
+    for (k, u) in batch.lanes() {
+        if ok[k] {
+            row[u] = [approach[0][k], approach[1][k], approach[2][k]];
+        }
+    }
+}
+
+/// [`plane_approach`] of every lane of a batch of moments (channel-major), branch-free so that it
+/// runs on packed instructions: the approaches (component-major) and whether each exists. The same
+/// operations in the same order as [`plane_approach`], so the same floats.
+#[inline]
+fn plane_approaches(m: &[[f64; BATCH]; 9]) -> ([[f32; BATCH]; 3], [bool; BATCH]) {
+    let mut approach = [[0.0f32; BATCH]; 3];
+    let mut ok = [false; BATCH];
+    for k in 0..BATCH {
+        let inv_n = 1.0 / m[0][k];
+        let (mx, my, mz) = (m[1][k] * inv_n, m[2][k] * inv_n, m[3][k] * inv_n);
+        let cxx = m[4][k] - m[1][k] * mx;
+        let cxy = m[5][k] - m[1][k] * my;
+        let cyy = m[6][k] - m[2][k] * my;
+        let cxz = m[7][k] - m[1][k] * mz;
+        let cyz = m[8][k] - m[2][k] * mz;
+        let det = cxx * cyy - cxy * cxy;
+        // `&`, not `&&`: no branch per lane.
+        ok[k] = (cxx > 0.0) & (cyy > 0.0) & (det > 1e-9 * cxx * cyy);
+        let inv_det = 1.0 / det;
+        let a = (cxz * cyy - cyz * cxy) * inv_det;
+        let b = (cyz * cxx - cxz * cxy) * inv_det;
+        let inv_norm = 1.0 / (a * a + b * b + 1.0).sqrt();
+        approach[0][k] = (-a * inv_norm) as f32;
+        approach[1][k] = (-b * inv_norm) as f32;
+        approach[2][k] = inv_norm as f32;
+    }
+    (approach, ok)
 }
 
 /// The approach of the least-squares plane `z = a x + b y + c` through points with moments
@@ -152,6 +194,36 @@ mod tests {
     use proptest::prelude::*;
 
     proptest! {
+        // Random moments, many near-collinear or degenerate: a batch gives exactly the one-pixel
+        // solve's floats, and the same verdict on whether a plane exists.
+        #[test]
+        fn batched_plane_solves_equal_one_pixel_solves(
+            points in proptest::collection::vec(proptest::collection::vec((-1.0f64..1.0, -1.0f64..1.0, -1.0f64..1.0), 1..12), BATCH),
+            collinear in proptest::collection::vec(any::<bool>(), BATCH),
+        ) {
+            let mut m = [[0.0; BATCH]; 9];
+            let mut single = Vec::new();
+            for (k, lane) in points.iter().enumerate() {
+                let mut s = [0.0f64; 9];
+                for &(x, y, z) in lane {
+                    // Collinear lanes put every point on the line y = 2x.
+                    let y = if collinear[k] { 2.0 * x } else { y };
+                    for (c, value) in [1.0, x, y, z, x * x, x * y, y * y, x * z, y * z].into_iter().enumerate() {
+                        s[c] += value;
+                    }
+                }
+                for c in 0..9 {
+                    m[c][k] = s[c];
+                }
+                single.push(plane_approach(&s));
+            }
+            let (approach, ok) = plane_approaches(&m);
+            for (k, one) in single.iter().enumerate() {
+                let batched = ok[k].then(|| [approach[0][k], approach[1][k], approach[2][k]]);
+                prop_assert_eq!(batched.map(|a| a.map(f32::to_bits)), one.map(|a| a.map(f32::to_bits)), "lane {}", k);
+            }
+        }
+
         // Taller than a band, with metric windows: the band split must not change any normal (beyond
         // rounding: the prefix sums start at each band's top).
         #[test]

@@ -55,7 +55,8 @@ impl Cloud {
     /// may be partial when the crop meets the image border). `objects` = None: every reading is an object.
     pub fn from_crop(depth: &DepthMap, k: &Intrinsics, objects: Option<&Mask>, crop: Rect, scale: usize) -> Cloud {
         let (u0, v0, u1, v1) = crop;
-        let s = scale.max(1);
+        // Wider blocks than the counts can hold make no sense anyway (a working pixel of metres).
+        let s = scale.clamp(1, MAX_BLOCK_ROWS);
         let width = (u1 - u0).div_ceil(s);
         let height = (v1 - v0).div_ceil(s);
         let half_block = (s as f64 - 1.0) / 2.0;
@@ -77,15 +78,12 @@ impl Cloud {
             || BlockSums::new(cols),
             |acc, (j, (drow, orow))| {
                 let (r0, r1) = (v0 + j * s, (v0 + (j + 1) * s).min(v1));
-                acc.clear();
                 for r in r0..r1 {
                     let base = r * w_in;
-                    acc.add_row(&src[base + u0..base + u1], mask.map(|m| &m[base + u0..base + u1]));
+                    acc.add_row(&src[base + u0..base + u1], mask.map(|m| &m[base + u0..base + u1]), r == r0);
                 }
-                for i in 0..width {
-                    let (c0, c1) = (i * s, ((i + 1) * s).min(cols));
-                    let (sum, valid, obj) = acc.block(c0, c1);
-                    let cells = (r1 - r0) * (c1 - c0);
+                for (i, (sum, valid, obj, c_cols)) in acc.blocks(s).enumerate() {
+                    let cells = (r1 - r0) * c_cols;
                     // A block needs half its cells read, so that a block straddling a hole is not one
                     // stray reading.
                     if valid > 0 && 2 * valid >= cells {
@@ -139,53 +137,59 @@ impl Cloud {
 
 /// Per-column sums over the input rows of one block row: the rows are added whole (contiguous,
 /// branch-free, vectorised), then each block adds its few columns.
+///
+/// The counts are `u16` (a block has at most [`MAX_BLOCK_ROWS`] rows): narrow lanes let one vector
+/// instruction count more columns. Depth sums run over the rows in order, then over the block's
+/// columns in order, so every block average is the same float whatever the block side.
 struct BlockSums {
     sum: Vec<f32>,
-    valid: Vec<u32>,
-    object: Vec<u32>,
+    valid: Vec<u16>,
+    object: Vec<u16>,
 }
+
+/// The most input rows a block may have: the per-column counts are `u16`.
+const MAX_BLOCK_ROWS: usize = u16::MAX as usize;
 
 impl BlockSums {
     fn new(cols: usize) -> Self {
         BlockSums { sum: vec![0.0; cols], valid: vec![0; cols], object: vec![0; cols] }
     }
 
-    fn clear(&mut self) {
-        self.sum.fill(0.0);
-        self.valid.fill(0);
-        self.object.fill(0);
-    }
-
-    /// Adds one input row's readings (holes add nothing) and, among them, its object pixels.
-    fn add_row(&mut self, depth: &[f32], mask: Option<&[bool]>) {
+    /// Adds one input row's readings (holes add nothing) and, among them, its object pixels; `first`
+    /// starts new sums (`0.0 + z`, as clearing and adding would: it differs from `z` for `-0.0`).
+    fn add_row(&mut self, depth: &[f32], mask: Option<&[bool]>, first: bool) {
         let cols = self.sum.iter_mut().zip(self.valid.iter_mut()).zip(self.object.iter_mut()).zip(depth);
+        // `keep` is 0 on the first row: the counts restart; the sums are overwritten.
+        let keep = u16::from(!first);
         match mask {
             Some(mask) => {
                 for ((((sum, valid), object), &z), &m) in cols.zip(mask) {
                     let read = !z.is_nan();
-                    *sum += if read { z } else { 0.0 };
-                    *valid += read as u32;
-                    *object += (read & m) as u32;
+                    let z = if read { z } else { 0.0 };
+                    *sum = if first { 0.0 + z } else { *sum + z };
+                    *valid = *valid * keep + read as u16;
+                    *object = *object * keep + (read & m) as u16;
                 }
             }
             None => {
                 for (((sum, valid), object), &z) in cols {
                     let read = !z.is_nan();
-                    *sum += if read { z } else { 0.0 };
-                    *valid += read as u32;
-                    *object += read as u32;
+                    let z = if read { z } else { 0.0 };
+                    *sum = if first { 0.0 + z } else { *sum + z };
+                    *valid = *valid * keep + read as u16;
+                    *object = *object * keep + read as u16;
                 }
             }
         }
     }
 
-    /// Depth sum, readings and object readings of columns `c0..c1`.
-    #[inline]
-    fn block(&self, c0: usize, c1: usize) -> (f32, usize, usize) {
-        let sum = self.sum[c0..c1].iter().sum();
-        let valid: u32 = self.valid[c0..c1].iter().sum();
-        let object: u32 = self.object[c0..c1].iter().sum();
-        (sum, valid as usize, object as usize)
+    /// Depth sum, readings, object readings and column count of each block of `s` columns, left to
+    /// right (the last block may be narrower).
+    fn blocks(&self, s: usize) -> impl Iterator<Item = (f32, usize, usize, usize)> + '_ {
+        self.sum.chunks(s).zip(self.valid.chunks(s)).zip(self.object.chunks(s)).map(|((sum, valid), object)| {
+            let count = |c: &[u16]| c.iter().map(|&n| n as usize).sum::<usize>();
+            (sum.iter().sum(), count(valid), count(object), sum.len())
+        })
     }
 }
 
@@ -357,9 +361,15 @@ mod tests {
                             }
                         }
                     }
+                    // The same float as summing each column down its rows, then the columns.
+                    let columns: Vec<f32> = (c0..c1)
+                        .map(|c| (r0..r1).map(|r| depth.at(c, r)).fold(0.0f32, |a, z| a + if z.is_nan() { 0.0 } else { z }))
+                        .collect();
+                    let ordered = columns.iter().sum::<f32>() / valid.max(1) as f32;
                     let n = j * cloud.width + i;
                     if valid > 0 && 2 * valid >= (r1 - r0) * (c1 - c0) {
                         prop_assert!((cloud.depth[n] as f64 - sum / valid as f64).abs() < 1e-5, "block ({}, {})", i, j);
+                        prop_assert_eq!(cloud.depth[n].to_bits(), ordered.to_bits(), "block ({}, {})", i, j);
                         let (cu, cv) = (c0 + scale / 2, r0 + scale / 2);
                         let centre = cu < u1 && cv < v1 && !depth.at(cu, cv).is_nan() && mask.at(cu, cv);
                         prop_assert_eq!(cloud.object[n], centre && 2 * obj >= valid, "block ({}, {})", i, j);
