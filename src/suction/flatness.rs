@@ -4,7 +4,8 @@
 //! with their spread (about the mean squared angle to the mean direction, for small spreads). With an
 //! integral image of (count, nx, ny, nz) it costs four look-ups per pixel for any window. Pixels
 //! without a normal add nothing; a window with fewer valid normals than half its pixels gives no
-//! variance (NaN), and so does a pixel without a normal of its own.
+//! variance (NaN), and so does a pixel without a normal of its own. Only object pixels get one: the
+//! flat mask and the grades read no other (the windows still sum every pixel's normal).
 
 use rayon::prelude::*;
 
@@ -12,8 +13,8 @@ use super::bands::{self, Batch, BATCH};
 use super::normals::{min_valid, Window};
 use super::working::{Cloud, Rect};
 
-/// Normal variance per pixel of `cloud` (`NaN` where undefined); the window is sized at each pixel's
-/// depth.
+/// Normal variance per object pixel of `cloud` (`NaN` where undefined, and off the objects, where
+/// nothing reads it); the window is sized at each pixel's depth.
 pub fn normal_variance(cloud: &Cloud, normals: &[[f32; 3]], window: Window) -> Vec<f32> {
     normal_variance_in(cloud, normals, window, (0, 0, cloud.width, cloud.height))
 }
@@ -47,7 +48,8 @@ fn normal_variance_in_bands(
         let mut batch = Batch::default();
         for u in i0..i1 {
             let i = v * w + u;
-            if normals[i][0].is_nan() {
+            // Only object pixels can be flat or graded: the others' variance is never read.
+            if !cloud.object[i] || normals[i][0].is_nan() {
                 continue;
             }
             let (s, pixels) = tile.window(u, v, window.half_at(cloud.depth[i]));

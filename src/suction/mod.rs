@@ -59,8 +59,8 @@ pub struct SuctionDetection {
     pub working: WorkingFrame,
     /// Debug: flat mask of the working image (row-major `working.width x working.height`).
     pub flat: Vec<bool>,
-    /// Debug: normal variance of the working image (`NaN` = undefined, and outside the bounding box of
-    /// the object pixels, where it is not needed).
+    /// Debug: normal variance of the working image's object pixels (`NaN` = undefined, and off the
+    /// object pixels, where it is not needed).
     pub variance: Vec<f32>,
     /// Debug: number of regions after the watershed and the cup-area test (some may have no grasp).
     pub region_count: usize,
