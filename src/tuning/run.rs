@@ -440,7 +440,7 @@ fn run_hand<P: HandOps>(
         config: config_path.display().to_string(),
     };
 
-    write_config(&config_path, tuned, opts, &summary, tuned_id, selection_score)?;
+    write_config(&config_path, tuned, opts, &summary, tuned_id, [default_select, selection_score])?;
     write_summary_csv(&opts.out.join("summary.csv"), std::slice::from_ref(&summary))?;
     let values: Vec<f64> = study
         .trials()
@@ -470,7 +470,7 @@ fn write_config<P: HandOps>(
     opts: &TuneOptions,
     s: &TuneSummary,
     trial: Option<u64>,
-    selection_score: f64,
+    [default_selection, selection_score]: [f64; 2],
 ) -> Result<()> {
     let mut prov = toml::Table::new();
     let mut put = |k: &str, v: toml::Value| {
@@ -484,6 +484,7 @@ fn write_config<P: HandOps>(
     put("seed", (opts.seed as i64).into());
     put("sampler", opts.sampler.clone().into());
     put("racing", opts.racing.into());
+    put("warm_start", opts.warm_start.into());
     put("trials", (s.trials as i64).into());
     put("scene_evals", (s.scene_evals as i64).into());
     put(
@@ -494,6 +495,7 @@ fn write_config<P: HandOps>(
     put("trial", trial.map(|t| t as i64).unwrap_or(-1).into());
     put("exported_default", s.exported_default.into());
     put("selection_score", selection_score.into());
+    put("default_selection_score", default_selection.into());
     put("default_tune_score", s.default_tune.into());
     put("tuned_tune_score", s.tuned_tune.into());
     put("default_test_score", s.default_test.into());
