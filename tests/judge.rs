@@ -207,6 +207,17 @@ fn fingers_on_steep_sloped_faces_slip_out_of_the_friction_cone() {
     assert_eq!(v, Verdict::success(1));
 }
 
+/// A 100 g, 100 x 40 x 30 mm bar on the floor with a 40 mm cube of `cube_mass` resting on its right
+/// end (centre 30 mm right of the bar's), both of `kind`.
+fn bar_with_cube(kind: ObjectKind, cube_mass: f32) -> Scene {
+    let s = Scene::new().with_floor().with_box_on_floor(1, [0.0, 0.0], [0.1, 0.04, 0.03], 0.0).with(
+        2,
+        SharedShape::cuboid(0.02, 0.02, 0.02),
+        Pose::translation(0.03, 0.0, 0.05),
+    );
+    with_props(with_props(s, 1, kind, 0.1, 0.5), 2, kind, cube_mass, 0.5)
+}
+
 #[test]
 fn an_object_with_another_resting_on_it_is_pinned() {
     let cam = camera();
@@ -214,12 +225,7 @@ fn an_object_with_another_resting_on_it_is_pinned() {
     // left of its centre: the cube's weight 60 mm from the grip axis (0.029 N m) and the bar's own
     // 30 mm off (0.029 N m) are together, times the safety factor 1.25, above the pads' torsional
     // friction 2 (2/3) mu F r = 0.067 N m; the bar alone (0.037) is not.
-    let s = Scene::new().with_floor().with_box_on_floor(1, [0.0, 0.0], [0.1, 0.04, 0.03], 0.0).with(
-        2,
-        SharedShape::cuboid(0.02, 0.02, 0.02),
-        Pose::translation(0.03, 0.0, 0.05),
-    );
-    let s = with_props(with_props(s, 1, ObjectKind::Potato, 0.1, 0.5), 2, ObjectKind::Potato, 0.05, 0.5);
+    let s = bar_with_cube(ObjectKind::Potato, 0.05);
     let grasp = two_finger(&cam, [-0.03, 0.0, 0.015], Y, 0.06);
     let v = judge_two_finger(&grasp, &s, &cam, &JudgeParams::default());
     assert_eq!(reason(v), Some(FailureReason::Pinned));
@@ -458,14 +464,7 @@ fn suction_lifts_an_object_under_a_light_neighbour_but_not_under_a_heavy_one() {
     // left end. A 50 g cube slides off or comes along (0.5 N against 18.8 N of seal force); a 2 kg
     // one holds the bar down.
     let cam = camera();
-    let pile = |cube_mass: f32| {
-        let s = Scene::new().with_floor().with_box_on_floor(1, [0.0, 0.0], [0.1, 0.04, 0.03], 0.0).with(
-            2,
-            SharedShape::cuboid(0.02, 0.02, 0.02),
-            Pose::translation(0.03, 0.0, 0.05),
-        );
-        with_props(with_props(s, 1, ObjectKind::SoapBottle, 0.1, 0.5), 2, ObjectKind::SoapBottle, cube_mass, 0.5)
-    };
+    let pile = |cube_mass: f32| bar_with_cube(ObjectKind::SoapBottle, cube_mass);
     let cup = suction(&cam, [-0.03, 0.0, 0.03], DOWN);
     let p = JudgeParams::default();
     assert_eq!(judge_suction(&cup, &pile(0.05), &cam, &p), Verdict::success(1));
@@ -484,14 +483,7 @@ fn fingers_lift_a_light_neighbour_near_the_grip_but_not_a_heavy_one() {
     // 0.015 N m (x 1.25 = 0.018, under 0.067) and rides along; 2 kg is more weight than the pads'
     // friction 2 mu F = 20 N carries (x 1.25: 25.7 N).
     let cam = camera();
-    let pile = |cube_mass: f32| {
-        let s = Scene::new().with_floor().with_box_on_floor(1, [0.0, 0.0], [0.1, 0.04, 0.03], 0.0).with(
-            2,
-            SharedShape::cuboid(0.02, 0.02, 0.02),
-            Pose::translation(0.03, 0.0, 0.05),
-        );
-        with_props(with_props(s, 1, ObjectKind::Potato, 0.1, 0.5), 2, ObjectKind::Potato, cube_mass, 0.5)
-    };
+    let pile = |cube_mass: f32| bar_with_cube(ObjectKind::Potato, cube_mass);
     let grasp = two_finger(&cam, [0.0, 0.0, 0.015], Y, 0.06);
     let p = JudgeParams::default();
     assert_eq!(judge_two_finger(&grasp, &pile(0.05), &cam, &p), Verdict::success(1));
