@@ -29,8 +29,9 @@ pub enum FailureReason {
     /// The contact normals lie outside the friction cone of the closing line, or the grip force
     /// cannot carry the weight: the object slides out.
     Slip,
-    /// Another object rests on (or blocks the lift of) the target. Two-finger: any such object;
-    /// suction: when the seal cannot lift their weight together with the target's.
+    /// What rests on the target (or blocks its lift) comes up with it, and the grip (two-finger:
+    /// friction and torsional friction of the pads) or the seal (suction: force and moment) cannot
+    /// hold its weight and torque together with the target's.
     Pinned,
     /// The gravity torque about the grip axis exceeds what friction at the contacts holds: the object
     /// swings out of the fingers (the paper's banana gripped at an end).
