@@ -360,17 +360,22 @@ mod tests {
         best
     }
 
+    /// Two tilted boxes, a lying cylinder and a convex hull on the floor.
+    fn mixed_scene() -> Scene {
+        Scene::new()
+            .with_floor()
+            .with_box_on_floor(1, [0.0, 0.0], [0.1, 0.08, 0.05], 30.0)
+            .with_box_on_floor(2, [0.08, 0.05], [0.05, 0.05, 0.12], -10.0)
+            .with_lying_cylinder(3, [-0.1, 0.0], 0.03, 0.2, 45.0)
+            .with(4, hull(), parry3d::math::Pose::translation(0.05, -0.08, 0.03))
+    }
+
     proptest::proptest! {
         #[test]
         fn ray_caster_finds_the_same_nearest_hit_as_brute_force(
             ox in -0.3f32..0.3, oy in -0.3f32..0.3, dx in -0.6f32..0.6, dy in -0.6f32..0.6,
         ) {
-            let scene = Scene::new()
-                .with_floor()
-                .with_box_on_floor(1, [0.0, 0.0], [0.1, 0.08, 0.05], 30.0)
-                .with_box_on_floor(2, [0.08, 0.05], [0.05, 0.05, 0.12], -10.0)
-                .with_lying_cylinder(3, [-0.1, 0.0], 0.03, 0.2, 45.0)
-                .with(4, hull(), parry3d::math::Pose::translation(0.05, -0.08, 0.03));
+            let scene = mixed_scene();
             let ray = Ray::new(Vector::new(ox, oy, 0.8), Vector::new(dx, dy, -1.0));
             let caster = RayCaster::new(&scene);
             let fast = caster.cast(&ray, 100.0).map(|h| (h.body, h.toi));
@@ -386,12 +391,7 @@ mod tests {
         fn culled_shadow_rays_agree_with_testing_every_piece(
             x in -0.3f32..0.3, y in -0.3f32..0.3, z in 0.0f32..0.15, px in -0.2f32..0.2,
         ) {
-            let scene = Scene::new()
-                .with_floor()
-                .with_box_on_floor(1, [0.0, 0.0], [0.1, 0.08, 0.05], 30.0)
-                .with_box_on_floor(2, [0.08, 0.05], [0.05, 0.05, 0.12], -10.0)
-                .with_lying_cylinder(3, [-0.1, 0.0], 0.03, 0.2, 45.0)
-                .with(4, hull(), parry3d::math::Pose::translation(0.05, -0.08, 0.03));
+            let scene = mixed_scene();
             let cam = Camera::looking_down(Intrinsics::new(64, 48, 60.0, 60.0, 31.5, 23.5).unwrap(), 0.8);
             let projector = cam.camera_to_world(Vector::new(px, 0.0, 0.0));
             let caster = RayCaster::new(&scene);

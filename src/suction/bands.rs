@@ -82,6 +82,12 @@ impl<const N: usize> Batch<N> {
         self.len == BATCH
     }
 
+    /// Empties the batch for the next pixels (the stale sums stay, see [`Batch::sums`]).
+    #[inline]
+    pub fn clear(&mut self) {
+        self.len = 0;
+    }
+
     /// The lanes in use with their columns.
     pub fn lanes(&self) -> impl Iterator<Item = (usize, usize)> + '_ {
         self.columns[..self.len].iter().copied().enumerate()

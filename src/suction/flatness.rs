@@ -58,7 +58,7 @@ fn normal_variance_in_bands(
             }
             if batch.push(u, s) {
                 write_variances(&batch, row);
-                batch.len = 0;
+                batch.clear();
             }
         }
         write_variances(&batch, row);

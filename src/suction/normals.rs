@@ -115,7 +115,7 @@ fn estimate_in_bands(cloud: &Cloud, window: Window, rect: Rect, halo: usize, ban
             }
             if batch.push(u, m) {
                 write_planes(&batch, row);
-                batch.len = 0;
+                batch.clear();
             }
         }
         write_planes(&batch, row);

@@ -110,16 +110,14 @@ pub fn judge_suction(g: &SuctionGrasp, scene: &Scene, camera: &Camera, p: &Judge
     // 7. What comes up with it.
     if p.check_pinned {
         let loads = resting_loads(&q, hit.index, p);
-        if !loads.is_empty() {
-            let carried: f32 = loads.iter().map(|l| l.weight).sum();
-            let load_torque = if flexible {
-                Vector::ZERO
-            } else {
-                loads.iter().map(|l| torque_of(l.point, l.weight)).fold(Vector::ZERO, |acc, t| acc + t)
-            };
-            if seal_load(weight + carried, own_torque + load_torque) > 1.0 {
-                return Verdict::failure(FailureReason::Pinned, object);
-            }
+        let carried: f32 = loads.iter().map(|l| l.weight).sum();
+        let load_torque = if flexible {
+            Vector::ZERO
+        } else {
+            loads.iter().map(|l| torque_of(l.point, l.weight)).fold(Vector::ZERO, |acc, t| acc + t)
+        };
+        if seal_load(weight + carried, own_torque + load_torque) > 1.0 {
+            return Verdict::failure(FailureReason::Pinned, object);
         }
     }
     Verdict::success(hit.id)
