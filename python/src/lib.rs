@@ -1026,16 +1026,17 @@ impl StudyRun<'_> {
             .with_seed(self.seed)
             .with_sampler(sampler)
             .with_observer(Box::new(PyProgressObserver { progress: self.progress.clone(), total: self.total }));
+        let tuner_err = |e: TunerError| GrasptuneError::new_err(format!("tuner: {e}"));
         if self.warm_start {
             let default = as_tuner_params(&P::default()).map_err(lib_err)?;
-            study = study.with_enqueued(&default).map_err(|e| GrasptuneError::new_err(format!("tuner: {e}")))?;
+            study = study.with_enqueued(&default).map_err(tuner_err)?;
         }
         let objective = EvaluatorObjective { scenes: self.scenes, base: P::default(), wrap, eval: self.eval };
         let racing = if self.racing { RacingConfig::new() } else { RacingConfig::disabled() };
         match study.optimize_racing(&objective, self.idx, &racing, self.budget, self.jobs) {
             // The progress callback's exception is raised by the caller.
             Ok(()) | Err(TunerError::Stopped { .. }) => {}
-            Err(e) => return Err(GrasptuneError::new_err(format!("tuner: {e}"))),
+            Err(e) => return Err(tuner_err(e)),
         }
         let evals = study.scene_evals();
         Ok((study.trials().to_vec(), evals))
