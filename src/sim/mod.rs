@@ -9,6 +9,7 @@ pub mod objects;
 #[cfg(feature = "sim")]
 pub mod physics;
 pub mod pile;
+pub mod raycast;
 pub mod render;
 pub mod scene;
 pub mod sensor;

@@ -10,6 +10,7 @@ use parry3d::query::{Ray, RayCast};
 use parry3d::shape::SharedShape;
 use rayon::prelude::*;
 
+use super::raycast;
 use super::scene::{Camera, Scene};
 use crate::depth::{DepthMap, Intrinsics};
 
@@ -89,7 +90,7 @@ impl<'a> RayCaster<'a> {
                 Some(t) if t < best => {}
                 _ => continue,
             }
-            if let Some(inter) = piece.shape.cast_ray_and_get_normal(&piece.pose, ray, best, true) {
+            if let Some(inter) = raycast::cast_ray_and_get_normal(piece.shape.as_ref(), &piece.pose, ray, best, true) {
                 if inter.time_of_impact < best && inter.time_of_impact > 0.0 {
                     best = inter.time_of_impact;
                     hit = Some(Hit { body: piece.body, toi: best, normal: inter.normal });
@@ -103,7 +104,7 @@ impl<'a> RayCaster<'a> {
     pub fn blocked(&self, ray: &Ray, max_toi: f32) -> bool {
         self.pieces.iter().any(|p| {
             p.aabb.cast_local_ray(ray, max_toi, true).is_some()
-                && p.shape.cast_ray(&p.pose, ray, max_toi, true).is_some_and(|t| t > 0.0)
+                && raycast::cast_ray(p.shape.as_ref(), &p.pose, ray, max_toi, true).is_some_and(|t| t > 0.0)
         })
     }
 
@@ -160,7 +161,7 @@ impl<'a> RayCaster<'a> {
         let ray = Ray::new(start, to / dist);
         let hit = |p: &Piece| {
             p.aabb.cast_local_ray(&ray, dist, true).is_some()
-                && p.shape.cast_ray(&p.pose, &ray, dist, true).is_some_and(|t| t > 0.0)
+                && raycast::cast_ray(p.shape.as_ref(), &p.pose, &ray, dist, true).is_some_and(|t| t > 0.0)
         };
         let q = culling.inv_rot * (start - culling.origin);
         if q.z <= 1e-6 {
@@ -351,7 +352,7 @@ mod tests {
     fn brute_force(scene: &Scene, ray: &Ray, max_toi: f32) -> Option<(usize, f32)> {
         let mut best: Option<(usize, f32)> = None;
         for (i, b) in scene.bodies.iter().enumerate() {
-            if let Some(t) = b.shape.cast_ray(&b.pose, ray, max_toi, true) {
+            if let Some(t) = crate::sim::raycast::cast_ray(b.shape.as_ref(), &b.pose, ray, max_toi, true) {
                 if t > 0.0 && best.is_none_or(|(_, bt)| t < bt) {
                     best = Some((i, t));
                 }

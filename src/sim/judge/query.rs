@@ -9,6 +9,7 @@ use parry3d::math::{Pose, Vector};
 use parry3d::query::{cast_shapes, intersection_test, Ray, RayCast, ShapeCastOptions};
 use parry3d::shape::Shape;
 
+use crate::sim::raycast;
 use crate::sim::scene::{Body, Scene};
 
 /// Where a ray or a moving shape first meets a body.
@@ -53,7 +54,7 @@ impl<'a> SceneQuery<'a> {
             if self.aabbs[i].cast_local_ray(&ray, limit, true).is_none() {
                 continue;
             }
-            if let Some(inter) = body.shape.cast_ray_and_get_normal(&body.pose, &ray, limit, true) {
+            if let Some(inter) = raycast::cast_ray_and_get_normal(body.shape.as_ref(), &body.pose, &ray, limit, true) {
                 if best.is_none_or(|h| inter.time_of_impact < h.toi) {
                     best = Some(Hit {
                         index: i,
