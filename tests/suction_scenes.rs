@@ -431,6 +431,7 @@ proptest! {
         rect in (0usize..24, 0usize..24, 0usize..24, 0usize..24),
         bits in proptest::collection::vec(proptest::bool::weighted(0.85), 576),
         core in 0.5f64..4.0,
+        max_hole in 0usize..6,
     ) {
         let (a, b, c, d) = rect;
         let rect = ((a % w).min(c % w), (b % h).min(d % h), (a % w).max(c % w) + 1, (b % h).max(d % h) + 1);
@@ -439,8 +440,8 @@ proptest! {
             .collect();
         // A core test that depends on the pixel, as detect's does through the depth.
         let is_core = |i: usize, d: f64| d > core + (i % 3) as f64 * 0.5;
-        let whole = watershed::split(&mask, w, h, is_core);
-        prop_assert_eq!(watershed::split_within(&mask, w, h, rect, is_core), whole);
+        let whole = watershed::split(&mask, w, h, max_hole, is_core);
+        prop_assert_eq!(watershed::split_within(&mask, w, h, rect, max_hole, is_core), whole);
     }
 }
 

@@ -8,9 +8,10 @@
 //! 2. [`flatness`]: normal variance `1 - |mean n|^2` via integral images; flat mask = variance below
 //!    the threshold on object pixels;
 //! 3. [`watershed`] + [`segment`]: connected flat areas, split at necks by a distance-transform marker
-//!    watershed, areas smaller than the cup dropped;
-//! 4. [`score`]: per-pixel grades A / B / C of distance to centroid, normal variance, approach angle and
-//!    depth below the top of the pile, score = #A - #C;
+//!    watershed (small enclosed dropout holes filled first, so a hole does not split a face), areas
+//!    smaller than the cup dropped;
+//! 4. [`score`]: per-pixel grades A / B / C of distance to centroid, normal variance, approach angle,
+//!    depth below the top of the pile and distance inside the flat area, score = #A - #C;
 //! 5. [`interference`]: each region's pixels best first until the cup seals and the tool body is free;
 //! 6. [`rank`]: the regions' candidates by score, then the tie-break metric.
 //!
@@ -193,9 +194,20 @@ pub fn detect(
     out.timings.flatness = lap();
 
     let erosion = params.erosion_depth;
-    let (mut labels, count) = watershed::split_within(&flat, cloud.width, cloud.height, objects_rect, |i, d_px| {
+    // Hole size in working pixels at the objects' median depth (a working pixel spans z / focal).
+    let pixel_side = z_ref / focal;
+    let max_hole = (params.hole_fill_area / (pixel_side * pixel_side)).floor() as usize;
+    let split = watershed::split_within(&flat, cloud.width, cloud.height, objects_rect, max_hole, |i, d_px| {
         d_px * cloud.depth[i] as f64 / focal > erosion
     });
+    let (mut labels, count) = (split.labels, split.count);
+    // Metric distance to the edge of the (hole-filled) flat area, for the edge-distance grade.
+    let edge_distance: Vec<f32> = split
+        .squared_distance
+        .iter()
+        .zip(&cloud.depth)
+        .map(|(&d2, &z)| if d2 == 0 { 0.0 } else { ((d2 as f64).sqrt() * z as f64 / focal) as f32 })
+        .collect();
     let min_area = std::f64::consts::PI * params.cup_radius * params.cup_radius;
     let regions = segment::regions(&cloud, &normals, &mut labels, count, min_area);
     out.timings.segment = lap();
@@ -206,7 +218,7 @@ pub fn detect(
     let walks: Vec<(usize, Option<rank::Candidate>)> = regions
         .par_iter()
         .map(|region| {
-            let scores = score::score_region(&cloud, &normals, &variance, region, top_z, params);
+            let scores = score::score_region(&cloud, &normals, &variance, &edge_distance, region, top_z, params);
             let walk = interference::first_free(
                 &cloud,
                 &normals,

@@ -67,6 +67,11 @@ pub struct SuctionParams {
     /// Watershed core distance (m): flat pixels farther than this from any non-flat pixel seed the
     /// regions that are grown back; narrower necks split. Default 0.006.
     pub erosion_depth: f64,
+    /// Enclosed islands of non-flat pixels up to this area (m^2), a sensor dropout or a speck of noise
+    /// inside a face, count as flat for the watershed, so that they do not cut one face into several
+    /// regions (the regions still hold flat pixels only). Default 0.0005 (a 25 mm disc: the sensor's
+    /// holes with the ring of disturbed normals around them). 0 = the paper's plain watershed.
+    pub hole_fill_area: f64,
     /// Radius of the suction cup (m). Flat regions smaller than the cup's area are dropped. Default 0.010.
     pub cup_radius: f64,
     /// How far (m) a measured point inside the cup's footprint may lie off the cup's plane (above it:
@@ -98,6 +103,12 @@ pub struct SuctionParams {
     /// Grade C when the point lies farther than this behind the top of the pile (m). Default 0.04: an
     /// object that deep in a pile is usually held down by the ones above it.
     pub depth_below_top_c: f64,
+    /// Grade A when the pixel lies at least this far inside its flat area (m; distance to the nearest
+    /// non-flat pixel, dropout holes filled). Default 0.012: the whole 20 mm cup on flat surface.
+    pub edge_distance_a: f64,
+    /// Grade C when the pixel lies less than this far inside its flat area (m). Default 0.006: the
+    /// rim would reach over the edge, where a rounded border or a fold breaks the seal.
+    pub edge_distance_c: f64,
     /// Pixels whose approach is farther than this from the camera axis are never tried (degrees):
     /// what the arm can reach. Default 45.
     pub max_approach_angle_deg: f64,
@@ -115,6 +126,7 @@ impl Default for SuctionParams {
             variance_window: 0.010,
             variance_threshold: 0.004,
             erosion_depth: 0.006,
+            hole_fill_area: 0.0005,
             cup_radius: 0.010,
             seal_tolerance: 0.0015,
             seal_outlier_fraction: 0.08,
@@ -128,6 +140,8 @@ impl Default for SuctionParams {
             approach_angle_c_deg: 30.0,
             depth_below_top_a: 0.015,
             depth_below_top_c: 0.04,
+            edge_distance_a: 0.012,
+            edge_distance_c: 0.006,
             max_approach_angle_deg: 45.0,
             tie_break: TieBreak::CentroidDistance,
             max_trials: 200,
@@ -137,12 +151,13 @@ impl Default for SuctionParams {
 
 /// The searchable parameters. The A and C ranges of each metric do not overlap, so that every sample
 /// of the space is valid.
-const SPACE: [ParamSpec; 17] = [
+const SPACE: [ParamSpec; 20] = [
     ParamSpec::float("working_resolution", 0.001, 0.004, "m", "side of a working pixel"),
     ParamSpec::float("normal_window", 0.004, 0.03, "m", "plane-fit window side"),
     ParamSpec::float("variance_window", 0.004, 0.03, "m", "normal-variance window side"),
     ParamSpec::log_float("variance_threshold", 2e-4, 0.05, "", "flat when normal variance is below"),
     ParamSpec::float("erosion_depth", 0.001, 0.03, "m", "watershed core distance"),
+    ParamSpec::float("hole_fill_area", 0.0, 0.002, "m^2", "largest enclosed hole the watershed fills"),
     ParamSpec::float("seal_tolerance", 0.0005, 0.005, "m", "cup footprint deviation allowed"),
     ParamSpec::float("seal_outlier_fraction", 0.0, 0.2, "", "fraction of footprint points that may deviate"),
     ParamSpec::float("centroid_distance_a", 0.002, 0.02, "m", "grade A distance to centroid"),
@@ -153,6 +168,8 @@ const SPACE: [ParamSpec; 17] = [
     ParamSpec::float("approach_angle_c_deg", 15.0, 45.0, "deg", "grade C approach angle"),
     ParamSpec::float("depth_below_top_a", 0.002, 0.03, "m", "grade A depth below the pile's top"),
     ParamSpec::float("depth_below_top_c", 0.03, 0.15, "m", "grade C depth below the pile's top"),
+    ParamSpec::float("edge_distance_a", 0.006, 0.03, "m", "grade A distance inside the flat area (at least)"),
+    ParamSpec::float("edge_distance_c", 0.0, 0.006, "m", "grade C distance inside the flat area (below)"),
     ParamSpec::float("max_approach_angle_deg", 20.0, 70.0, "deg", "steepest approach tried"),
     ParamSpec {
         name: "tie_break",
@@ -189,6 +206,7 @@ float_fields!(
     variance_window,
     variance_threshold,
     erosion_depth,
+    hole_fill_area,
     cup_radius,
     seal_tolerance,
     seal_outlier_fraction,
@@ -202,6 +220,8 @@ float_fields!(
     approach_angle_c_deg,
     depth_below_top_a,
     depth_below_top_c,
+    edge_distance_a,
+    edge_distance_c,
     max_approach_angle_deg,
 );
 
@@ -257,12 +277,13 @@ impl Tunable for SuctionParams {
 
     fn validate(&self) -> Result<()> {
         let t = Self::TABLE;
-        let ranges: [(&str, f64, f64, f64); 19] = [
+        let ranges: [(&str, f64, f64, f64); 22] = [
             ("working_resolution", self.working_resolution, 0.0, 0.02),
             ("normal_window", self.normal_window, 1e-4, 0.2),
             ("variance_window", self.variance_window, 1e-4, 0.2),
             ("variance_threshold", self.variance_threshold, 1e-9, 1.0),
             ("erosion_depth", self.erosion_depth, 0.0, 0.2),
+            ("hole_fill_area", self.hole_fill_area, 0.0, 0.1),
             ("cup_radius", self.cup_radius, 1e-3, 0.2),
             ("seal_tolerance", self.seal_tolerance, 1e-5, 0.05),
             ("seal_outlier_fraction", self.seal_outlier_fraction, 0.0, 0.5),
@@ -276,6 +297,8 @@ impl Tunable for SuctionParams {
             ("approach_angle_c_deg", self.approach_angle_c_deg, 0.0, 90.0),
             ("depth_below_top_a", self.depth_below_top_a, 0.0, 1.0),
             ("depth_below_top_c", self.depth_below_top_c, 0.0, 1.0),
+            ("edge_distance_a", self.edge_distance_a, 0.0, 1.0),
+            ("edge_distance_c", self.edge_distance_c, 0.0, 1.0),
             ("max_approach_angle_deg", self.max_approach_angle_deg, 0.0, 89.0),
         ];
         for (name, value, low, high) in ranges {
@@ -297,6 +320,16 @@ impl Tunable for SuctionParams {
                     format!("grade A threshold {a} is worse than the grade C threshold suction.{c_name} = {c}"),
                 ));
             }
+        }
+        // Larger is better for the distance inside the flat area.
+        if self.edge_distance_a < self.edge_distance_c {
+            return Err(Error::param(
+                "suction.edge_distance_a",
+                format!(
+                    "grade A threshold {} is worse than the grade C threshold suction.edge_distance_c = {}",
+                    self.edge_distance_a, self.edge_distance_c
+                ),
+            ));
         }
         Ok(())
     }

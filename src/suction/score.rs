@@ -1,13 +1,15 @@
 //! Grade scores of the pixels of a flat region (paper section 4.3).
 //!
-//! Each pixel gets four metrics, all "smaller is better": the 3D distance from its point to the
+//! Each pixel gets five metrics. Four are "smaller is better": the 3D distance from its point to the
 //! region's centroid (a cup at the middle holds the object balanced), its normal variance (how flat),
 //! its approach angle (between the approach and the camera axis: how far the arm must tilt), and its
 //! depth below the top of the pile (the nearest flat point of the frame, along the camera axis). The
-//! paper names the first three "such as"; the fourth is the suction counterpart of the two-finger
-//! proximity term: in a pile, an object lower down is usually held by the ones on top of it. Each
-//! metric is graded A (at most the A threshold), C (above the C threshold) or B; the score is
-//! `#A - #C`, from -4 to 4. The order in which pixels are tried is by score, then by the tie-break
+//! fifth is "larger is better": the distance to the edge of the flat area (dropout holes filled, see
+//! [`super::watershed`]), so that the whole cup rests on flat surface and not over a rounded border
+//! or off a narrow leaf. The paper names the first three "such as"; the fourth is the suction
+//! counterpart of the two-finger proximity term (in a pile, an object lower down is usually held by
+//! the ones on top of it). Each metric is graded A (at most the A threshold; at least, for the edge
+//! distance), C (beyond the C threshold) or B; the score is `#A - #C`, from -5 to 5. The order in which pixels are tried is by score, then by the tie-break
 //! metric, then by pixel index (so that the order is total and runs are reproducible).
 
 use std::cmp::Ordering;
@@ -31,6 +33,8 @@ pub struct PixelScore {
     pub approach_angle: f32,
     /// How far the point lies behind the top of the pile, along the camera axis (metres).
     pub depth_below_top: f32,
+    /// Distance from the pixel to the edge of its (hole-filled) flat area (metres).
+    pub edge_distance: f32,
 }
 
 impl PixelScore {
@@ -82,6 +86,7 @@ pub fn score_region(
     cloud: &Cloud,
     normals: &[[f32; 3]],
     variance: &[f32],
+    edge_distance: &[f32],
     region: &Region,
     top_z: f32,
     params: &SuctionParams,
@@ -99,10 +104,13 @@ pub fn score_region(
             let var = variance[i] as f64;
             let angle = approach_angle(normals[i]);
             let below = (p[2] - top_z).max(0.0);
+            let edge = edge_distance[i];
             let score = grade(dist, params.centroid_distance_a, params.centroid_distance_c)
                 + grade(var, params.variance_a, params.variance_c)
                 + grade(angle, a_ang, c_ang)
-                + grade(below as f64, params.depth_below_top_a, params.depth_below_top_c);
+                + grade(below as f64, params.depth_below_top_a, params.depth_below_top_c)
+                // Larger is better: the negated distance against the negated thresholds.
+                + grade(-edge as f64, -params.edge_distance_a, -params.edge_distance_c);
             PixelScore {
                 index,
                 score,
@@ -110,6 +118,7 @@ pub fn score_region(
                 normal_variance: var as f32,
                 approach_angle: angle as f32,
                 depth_below_top: below,
+                edge_distance: edge,
             }
         })
         .collect()
@@ -132,6 +141,7 @@ mod tests {
             normal_variance: 1e-4,
             approach_angle: 0.1,
             depth_below_top: 0.0,
+            edge_distance: 0.01,
         };
         let b = PixelScore { index: 1, centroid_distance: 0.01, normal_variance: 1e-3, approach_angle: 0.2, ..a };
         let c = PixelScore { index: 2, score: 3, ..b };

@@ -13,8 +13,16 @@
 //! Cores are queued in raster order; a processed pixel labels its unlabelled flat 4-neighbours in the
 //! order up, left, right, down, and a pixel keeps the first label it receives. Flat components without
 //! any core (narrower than twice the erosion depth everywhere) keep one label of their own.
+//!
+//! Holes: a sensor dropout or a speck of noise inside a face is a small island of non-flat pixels
+//! enclosed by flat ones. Left as it is, it pulls the distance down around it and cuts the face's
+//! core in two, so one face becomes several regions, each with its own centroid off the object's
+//! balance point. Enclosed islands of at most `max_hole` pixels are therefore filled before the
+//! distance transform and the flood; the labels are then cleared on them again, so regions hold
+//! flat pixels only (a face with a hole is one region around it).
 
 use super::segment::label_components;
+use crate::depth::components::label_4_connected;
 
 /// Exact squared Euclidean distance (pixels^2) from each `mask` pixel to the nearest pixel outside the
 /// mask, counting everything beyond the image border as outside; 0 off the mask.
@@ -157,16 +165,70 @@ pub fn priority_flood(mask: &[bool], level: &[u32], mut labels: Vec<u32>, width:
     labels
 }
 
-/// Splits the flat `mask` into regions: distance transform, cores where `is_core(index, distance_px)`,
-/// cores relabelled, flooded back; core-less components labelled on their own. Labels are 1.. with 0 off
-/// the mask; returns the labels and the number of labels.
-pub fn split(mask: &[bool], width: usize, height: usize, is_core: impl Fn(usize, f64) -> bool) -> (Vec<u32>, u32) {
-    let d2 = squared_distance(mask, width, height);
-    let core: Vec<bool> = d2.iter().enumerate().map(|(i, &d)| mask[i] && is_core(i, (d as f64).sqrt())).collect();
+/// `mask` with its holes filled: every 4-connected component of off-mask pixels that does not touch
+/// the image border (so it is enclosed by mask pixels) and has at most `max_hole` pixels.
+pub fn fill_holes(mask: &[bool], width: usize, height: usize, max_hole: usize) -> Vec<bool> {
+    let mut filled = mask.to_vec();
+    if max_hole == 0 {
+        return filled;
+    }
+    let (islands, count) = label_4_connected(width, height, |i| !mask[i], |_, _| true);
+    let mut size = vec![0usize; count as usize + 1];
+    for &l in &islands {
+        size[l as usize] += 1;
+    }
+    let mut border = |l: u32| size[l as usize] = usize::MAX;
+    for u in 0..width {
+        border(islands[u]);
+        border(islands[(height - 1) * width + u]);
+    }
+    for v in 0..height {
+        border(islands[v * width]);
+        border(islands[v * width + width - 1]);
+    }
+    for (f, &l) in filled.iter_mut().zip(&islands) {
+        if l != 0 && size[l as usize] <= max_hole {
+            *f = true;
+        }
+    }
+    filled
+}
+
+/// The flat regions of a mask and the distances they were split by.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct Split {
+    /// Region label per pixel, 1.. (0 off the mask).
+    pub labels: Vec<u32>,
+    /// Number of labels.
+    pub count: u32,
+    /// Squared distance (pixels^2) from each pixel of the hole-filled mask to the nearest pixel off
+    /// it (0 off it): how far a cup centred there is from the edge of its flat area.
+    pub squared_distance: Vec<u32>,
+}
+
+/// Splits the flat `mask` into regions: holes of at most `max_hole` pixels filled, distance transform,
+/// cores where `is_core(index, distance_px)`, cores relabelled, flooded back; core-less components
+/// labelled on their own. Labels are 1.. with 0 off the mask.
+pub fn split(
+    mask: &[bool],
+    width: usize,
+    height: usize,
+    max_hole: usize,
+    is_core: impl Fn(usize, f64) -> bool,
+) -> Split {
+    let filled = fill_holes(mask, width, height, max_hole);
+    let d2 = squared_distance(&filled, width, height);
+    let core: Vec<bool> = d2.iter().enumerate().map(|(i, &d)| filled[i] && is_core(i, (d as f64).sqrt())).collect();
     let (markers, count) = label_components(&core, width, height);
     // Truncation is the floor of a non-negative root (and no libm call per pixel).
     let level: Vec<u32> = d2.iter().map(|&d| (d as f64).sqrt() as u32).collect();
-    let mut labels = priority_flood(mask, &level, markers, width, height);
+    let mut labels = priority_flood(&filled, &level, markers, width, height);
+    // Regions hold flat pixels only: the holes were filled for the distances and the flood.
+    for (l, &m) in labels.iter_mut().zip(mask) {
+        if !m {
+            *l = 0;
+        }
+    }
     // Flat components no core reached.
     let rest: Vec<bool> = mask.iter().zip(&labels).map(|(&m, &l)| m && l == 0).collect();
     let (rest_labels, rest_count) = label_components(&rest, width, height);
@@ -175,7 +237,7 @@ pub fn split(mask: &[bool], width: usize, height: usize, is_core: impl Fn(usize,
             *l = count + r;
         }
     }
-    (labels, count + rest_count)
+    Split { labels, count: count + rest_count, squared_distance: d2 }
 }
 
 /// [`split`] of a `mask` whose pixels all lie inside `rect` (`(i0, j0, i1, j1)`, exclusive ends): the
@@ -187,27 +249,30 @@ pub fn split_within(
     width: usize,
     height: usize,
     rect: (usize, usize, usize, usize),
+    max_hole: usize,
     is_core: impl Fn(usize, f64) -> bool,
-) -> (Vec<u32>, u32) {
-    let mut labels = vec![0u32; width * height];
+) -> Split {
+    let mut out = Split { labels: vec![0u32; width * height], count: 0, squared_distance: vec![0u32; width * height] };
     let (i0, j0, i1, j1) = rect;
     if i0 >= i1 || j0 >= j1 {
-        return (labels, 0);
+        return out;
     }
     let (i0, j0) = (i0.saturating_sub(1), j0.saturating_sub(1));
     let (i1, j1) = ((i1 + 1).min(width), (j1 + 1).min(height));
     let sw = i1 - i0;
     let sub: Vec<bool> = (j0..j1).flat_map(|j| mask[j * width + i0..j * width + i1].iter().copied()).collect();
-    let (sub_labels, count) = split(&sub, sw, j1 - j0, |k, d| is_core((j0 + k / sw) * width + i0 + k % sw, d));
-    for (dj, row) in sub_labels.chunks(sw).enumerate() {
+    let sub = split(&sub, sw, j1 - j0, max_hole, |k, d| is_core((j0 + k / sw) * width + i0 + k % sw, d));
+    for (dj, (labels, d2)) in sub.labels.chunks(sw).zip(sub.squared_distance.chunks(sw)).enumerate() {
         let j = j0 + dj;
-        labels[j * width + i0..j * width + i1].copy_from_slice(row);
+        out.labels[j * width + i0..j * width + i1].copy_from_slice(labels);
+        out.squared_distance[j * width + i0..j * width + i1].copy_from_slice(d2);
     }
+    out.count = sub.count;
     debug_assert!(
-        labels.iter().zip(mask).all(|(&l, &m)| !m || l != 0),
+        out.labels.iter().zip(mask).all(|(&l, &m)| !m || l != 0),
         "a mask pixel outside the rect given to split_within"
     );
-    (labels, count)
+    out
 }
 
 #[cfg(test)]
@@ -229,9 +294,59 @@ mod tests {
         let (plain, n_plain) = label_components(&mask, w, h);
         assert_eq!(n_plain, 1);
         assert!(plain.iter().zip(&mask).all(|(&l, &m)| (l != 0) == m));
-        let (labels, n) = split(&mask, w, h, |_, d| d > 4.0);
+        let Split { labels, count: n, .. } = split(&mask, w, h, 0, |_, d| d > 4.0);
         assert_eq!(n, 2);
         assert_ne!(labels[15 * w + 15], labels[15 * w + 44]);
         assert!(labels.iter().zip(&mask).all(|(&l, &m)| (l != 0) == m), "every flat pixel is labelled");
+    }
+
+    /// A 40 x 14 face with a 4 x 4 dropout in the middle: the hole brings the distance down to 2
+    /// around it, so cores deeper than 3 fall apart into a left and a right one.
+    fn face_with_hole() -> (Vec<bool>, usize, usize) {
+        let (w, h) = (44, 18);
+        let mask = (0..w * h)
+            .map(|i| {
+                let (u, v) = (i % w, i / w);
+                let face = (2..42).contains(&u) && (2..16).contains(&v);
+                let hole = (20..24).contains(&u) && (7..11).contains(&v);
+                face && !hole
+            })
+            .collect();
+        (mask, w, h)
+    }
+
+    #[test]
+    fn a_dropout_inside_a_face_no_longer_splits_it() {
+        let (mask, w, h) = face_with_hole();
+        let plain = split(&mask, w, h, 0, |_, d| d > 3.0);
+        assert_eq!(plain.count, 2, "the paper's watershed cuts the face at the hole");
+        let filled = split(&mask, w, h, 16, |_, d| d > 3.0);
+        assert_eq!(filled.count, 1, "the hole (16 pixels) is filled for the split");
+        assert!(filled.labels.iter().zip(&mask).all(|(&l, &m)| (l != 0) == m), "regions hold flat pixels only");
+        // The hole counts as flat for the distances: the face's middle row is 7 from its edge.
+        assert_eq!(filled.squared_distance[9 * w + 22], 7 * 7);
+        assert_eq!(split(&mask, w, h, 15, |_, d| d > 3.0).count, 2, "a hole larger than max_hole stays");
+    }
+
+    #[test]
+    fn only_enclosed_islands_up_to_the_size_are_filled() {
+        let (w, h) = (12, 8);
+        // A ring (enclosing a 2 x 2 island) next to a notch open to the border.
+        let mask: Vec<bool> = (0..w * h)
+            .map(|i| {
+                let (u, v) = (i % w, i / w);
+                let ring = (1..7).contains(&u) && (1..7).contains(&v) && !((3..5).contains(&u) && (3..5).contains(&v));
+                let notch = (8..11).contains(&u) && v >= 2 && !(u == 9 && v >= 4);
+                ring || notch
+            })
+            .collect();
+        let filled = fill_holes(&mask, w, h, 4);
+        for (i, (&f, &m)) in filled.iter().zip(&mask).enumerate() {
+            let (u, v) = (i % w, i / w);
+            let island = (3..5).contains(&u) && (3..5).contains(&v);
+            assert_eq!(f, m || island, "pixel ({u}, {v})");
+        }
+        assert_eq!(fill_holes(&mask, w, h, 3), mask, "the island has 4 pixels");
+        assert_eq!(fill_holes(&mask, w, h, 0), mask);
     }
 }
