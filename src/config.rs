@@ -10,6 +10,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::error::{Error, Result};
 use crate::params::Tunable;
+use crate::sim::ObjectKind;
 use crate::suction::SuctionParams;
 use crate::two_finger::TwoFingerParams;
 
@@ -41,6 +42,54 @@ impl Config {
     pub fn load(path: &Path) -> Result<Config> {
         let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
         Config::parse(path, &text)
+    }
+
+    /// The defaults for scenes of object type `kind` (`None` = the generic defaults): the suction
+    /// cup is the one the type's cell carries ([`ObjectKind::suction_cup_radius`]).
+    pub fn for_object(kind: Option<ObjectKind>) -> Config {
+        let mut config = Config::default();
+        if let Some(k) = kind {
+            config.suction.cup_radius = k.suction_cup_radius();
+        }
+        config
+    }
+
+    /// Parses config text over `base`: the keys the text sets replace `base`'s, the others keep
+    /// `base`'s values (not the generic defaults). Errors as [`Config::parse`].
+    pub fn parse_over(path: &Path, text: &str, base: &Config) -> Result<Config> {
+        // Parsed alone first, for the messages with line numbers and the range checks.
+        Config::parse(path, text)?;
+        let user: toml::Table = toml::from_str(text).expect("parsed above");
+        let mut merged: toml::Table = toml::from_str(&base.to_toml()).expect("a config serialises to a table");
+        for (table, value) in user {
+            match (merged.get_mut(&table), value) {
+                (Some(toml::Value::Table(into)), toml::Value::Table(keys)) => into.extend(keys),
+                (_, value) => {
+                    merged.insert(table, value);
+                }
+            }
+        }
+        let config: Config = merged.try_into().map_err(|e: toml::de::Error| Error::Config {
+            path: path.to_path_buf(),
+            reason: e.message().to_string(),
+        })?;
+        config.validate().map_err(|e| Error::Config { path: path.to_path_buf(), reason: e.to_string() })?;
+        Ok(config)
+    }
+
+    /// Reads a config file over `base` (see [`Config::parse_over`]).
+    pub fn load_over(path: &Path, base: &Config) -> Result<Config> {
+        let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
+        Config::parse_over(path, &text, base)
+    }
+
+    /// `path` read over the defaults for `kind`, or those defaults when there is no file.
+    pub fn load_for(path: Option<&Path>, kind: Option<ObjectKind>) -> Result<Config> {
+        let base = Config::for_object(kind);
+        match path {
+            Some(p) => Config::load_over(p, &base),
+            None => Ok(base),
+        }
     }
 
     /// Checks both parameter tables.
@@ -85,6 +134,20 @@ fn enclosing_table(text: &str, pos: usize) -> Option<String> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_config_over_an_object_types_defaults_keeps_what_it_does_not_set() {
+        let base = Config::for_object(Some(ObjectKind::SoapBottle));
+        assert_eq!(base.suction.cup_radius, 0.015);
+        let c = Config::parse_over(Path::new("c.toml"), "[suction]\nvariance_threshold = 0.01\n", &base).unwrap();
+        assert_eq!(c.suction.cup_radius, 0.015, "the type's cup, not the generic default");
+        assert_eq!(c.suction.variance_threshold, 0.01);
+        let c = Config::parse_over(Path::new("c.toml"), "[suction]\ncup_radius = 0.02\n", &base).unwrap();
+        assert_eq!(c.suction.cup_radius, 0.02, "a key the file sets wins");
+        let err = Config::parse_over(Path::new("c.toml"), "[suction]\ncup_radus = 0.02\n", &base).unwrap_err();
+        assert!(err.to_string().contains("cup_radus") && err.to_string().contains("line 2"), "{err}");
+        assert_eq!(Config::load_for(None, None).unwrap(), Config::default());
+    }
 
     #[test]
     fn empty_config_is_the_defaults() {

@@ -54,6 +54,22 @@ fn suction_on_isolated_box(sensor: &SensorModel) -> Metrics {
 }
 
 #[test]
+fn the_judge_lifts_with_the_cup_the_config_plans_for() {
+    // 2 kg: 19.6 N x 1.25 safety is more than a 20 mm cup holds at 60 kPa (18.8 N), less than a
+    // 30 mm cup (42.4 N).
+    let options = EvalOptions::default();
+    let pile = bin_with_boxes(&[(1, [0.0, 0.0], [0.08, 0.06, 0.03])], ObjectKind::SoapBottle, 2.0);
+    let frame = pile.observe(&SensorModel::ideal(), 2);
+    let scenes = [EvalScene::from_sim("box", &pile, &frame, &options)];
+    let with_cup = |r: f64| {
+        let p = SuctionParams { cup_radius: r, ..SuctionParams::default() };
+        evaluate(&scenes, &HandParams::Suction(p), &options, false).unwrap().per_scene[0].verdicts[0]
+    };
+    assert_eq!(with_cup(0.010).reason, Some(FailureReason::Drops));
+    assert!(with_cup(0.015).success, "{:?}", with_cup(0.015));
+}
+
+#[test]
 fn suction_estimator_on_an_isolated_box_is_judged_a_success() {
     let m = suction_on_isolated_box(&SensorModel::ideal());
     assert!(m.per_scene[0].grasps_found > 0, "no grasp found on an isolated box");

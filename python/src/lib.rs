@@ -176,16 +176,20 @@ fn apply_overrides<P: Tunable + Serialize + DeserializeOwned>(
     Ok(p)
 }
 
-fn load_config(config: Option<PathBuf>) -> PyResult<Config> {
-    match config {
-        Some(p) => Config::load(&p).map_err(lib_err),
-        None => Ok(Config::default()),
-    }
+/// `config` (a TOML path) over the defaults for scenes of `kind`, or those defaults.
+fn load_config(config: Option<PathBuf>, kind: Option<ObjectKind>) -> PyResult<Config> {
+    Config::load_for(config.as_deref(), kind).map_err(lib_err)
 }
 
-/// The parameters of `hand` from `config` (a TOML path or None = defaults) with `overrides` applied.
-fn hand_params(hand: Hand, config: Option<PathBuf>, overrides: Option<&Bound<'_, PyDict>>) -> PyResult<HandParams> {
-    let c = load_config(config)?;
+/// The parameters of `hand` from `config` (a TOML path or None = the defaults for scenes of `kind`)
+/// with `overrides` applied.
+fn hand_params(
+    hand: Hand,
+    kind: Option<ObjectKind>,
+    config: Option<PathBuf>,
+    overrides: Option<&Bound<'_, PyDict>>,
+) -> PyResult<HandParams> {
+    let c = load_config(config, kind)?;
     Ok(match hand {
         Hand::TwoFinger => HandParams::TwoFinger(apply_overrides(&c.two_finger, overrides)?),
         Hand::Suction => HandParams::Suction(apply_overrides(&c.suction, overrides)?),
@@ -456,7 +460,7 @@ fn detect_any<'py>(
     overrides: Option<&Bound<'py, PyDict>>,
 ) -> PyResult<Bound<'py, PyAny>> {
     let frame = frame_from_py(depth, intrinsics, &workspace)?;
-    let params = hand_params(hand, config, overrides)?;
+    let params = hand_params(hand, None, config, overrides)?;
     let top = top.unwrap_or(usize::MAX);
     if top == 0 {
         return Err(PyValueError::new_err("top: must be at least 1"));
@@ -602,7 +606,7 @@ fn search_space<'py>(py: Python<'py>, hand: &str) -> PyResult<Bound<'py, PyList>
 #[pyfunction]
 #[pyo3(signature = (hand, config=None))]
 fn default_params<'py>(py: Python<'py>, hand: &str, config: Option<PathBuf>) -> PyResult<Bound<'py, PyAny>> {
-    match hand_params(parse_hand(hand)?, config, None)? {
+    match hand_params(parse_hand(hand)?, None, config, None)? {
         HandParams::TwoFinger(p) => to_py(py, &p),
         HandParams::Suction(p) => to_py(py, &p),
     }
@@ -705,6 +709,8 @@ impl PyDataset {
 #[pyclass(name = "Evaluator", module = "grasptune", frozen)]
 struct PyEvaluator {
     scenes: Arc<Vec<EvalScene>>,
+    /// The scenes' object type, when known: its defaults (the cup) are the base of every config.
+    kind: Option<ObjectKind>,
     hand: Hand,
     options: EvalOptions,
     source: String,
@@ -712,7 +718,7 @@ struct PyEvaluator {
 
 impl PyEvaluator {
     fn params(&self, params: Option<&Bound<'_, PyDict>>, config: Option<PathBuf>) -> PyResult<HandParams> {
-        hand_params(self.hand, config, params)
+        hand_params(self.hand, self.kind, config, params)
     }
 
     fn indices(&self, scenes: Option<Vec<usize>>) -> PyResult<Vec<usize>> {
@@ -762,6 +768,7 @@ impl PyEvaluator {
         let hand = hand.map(parse_hand).transpose()?;
         let set = py.detach(|| build_scenes(&src, &options, &|_| {})).map_err(lib_err)?;
         Ok(PyEvaluator {
+            kind: set.kind,
             scenes: Arc::new(set.scenes),
             hand: hand.unwrap_or(set.hand),
             options,
@@ -902,8 +909,8 @@ impl PyEvaluator {
         };
         let hand = self.hand;
         let done = py.detach(move || match hand {
-            Hand::TwoFinger => run.run::<TwoFingerParams>(sampler_box, HandParams::TwoFinger),
-            Hand::Suction => run.run::<SuctionParams>(sampler_box, HandParams::Suction),
+            Hand::TwoFinger => run.run(sampler_box, Config::for_object(self.kind).two_finger, HandParams::TwoFinger),
+            Hand::Suction => run.run(sampler_box, Config::for_object(self.kind).suction, HandParams::Suction),
         });
         let (space_trials, scene_evals) = cb.finish(done)?;
         let out = PyDict::new(py);
@@ -1018,6 +1025,7 @@ impl StudyRun<'_> {
     fn run<P: Tunable + Sync + Send + 'static>(
         &self,
         sampler: Box<dyn grasptune_tuner::Sampler>,
+        base: P,
         wrap: fn(P) -> HandParams,
     ) -> PyResult<(Vec<FinishedTrial>, u64)> {
         let space = tuner_space::<P>(&[]).map_err(lib_err)?;
@@ -1028,10 +1036,10 @@ impl StudyRun<'_> {
             .with_observer(Box::new(PyProgressObserver { progress: self.progress.clone(), total: self.total }));
         let tuner_err = |e: TunerError| GrasptuneError::new_err(format!("tuner: {e}"));
         if self.warm_start {
-            let default = as_tuner_params(&P::default()).map_err(lib_err)?;
+            let default = as_tuner_params(&base).map_err(lib_err)?;
             study = study.with_enqueued(&default).map_err(tuner_err)?;
         }
-        let objective = EvaluatorObjective { scenes: self.scenes, base: P::default(), wrap, eval: self.eval };
+        let objective = EvaluatorObjective { scenes: self.scenes, base, wrap, eval: self.eval };
         let racing = if self.racing { RacingConfig::new() } else { RacingConfig::disabled() };
         match study.optimize_racing(&objective, self.idx, &racing, self.budget, self.jobs) {
             // The progress callback's exception is raised by the caller.

@@ -77,10 +77,10 @@ pub struct EvalArgs {
 pub fn run(args: EvalArgs) -> Result<()> {
     let kind = args.source.object.as_deref().map(str::parse::<ObjectKind>).transpose()?;
     let source = args.source.source(kind)?;
-    let config = match &args.config {
-        Some(p) => Config::load(p)?,
-        None => Config::default(),
-    };
+    // Checked before the scenes are made; read again below over the scenes' object type.
+    if let Some(p) = &args.config {
+        Config::load(p)?;
+    }
     if let Some(p) = &args.report {
         if p.extension().and_then(|e| e.to_str()) != Some("csv") {
             return Err(Error::param("--report", format!("{}: expected a .csv file", p.display())));
@@ -95,6 +95,7 @@ pub fn run(args: EvalArgs) -> Result<()> {
     let set = build_scenes(&source, &options, &|d| pb.set_position(d as u64))?;
     pb.finish_and_clear();
     let hand = args.hand.unwrap_or(set.hand);
+    let config = Config::load_for(args.config.as_deref(), set.kind)?;
     let params = match hand {
         Hand::TwoFinger => HandParams::TwoFinger(config.two_finger.clone()),
         Hand::Suction => HandParams::Suction(config.suction.clone()),

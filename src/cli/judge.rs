@@ -11,7 +11,7 @@ use grasptune::objective::{judge_candidate, EvalOptions, EvalScene};
 use grasptune::report::output::read_output;
 use grasptune::sim::episode::Candidate;
 use grasptune::sim::judge::{FailureReason, JudgeParams};
-use grasptune::sim::Hand;
+use grasptune::sim::{Hand, ObjectKind};
 use grasptune::{Error, Result};
 
 /// Flags of `judge`.
@@ -70,7 +70,9 @@ pub fn run(args: JudgeArgs) -> Result<()> {
         return Err(Error::io(&args.grasps, std::io::Error::from(std::io::ErrorKind::NotFound)));
     }
     let options = EvalOptions::default();
-    let judge = JudgeParams::default();
+    // The cup of the cell that picks the dataset's object type (the grasps do not say which cup).
+    let cup_radius = ds.meta.object.map_or(JudgeParams::default().cup_radius, ObjectKind::suction_cup_radius);
+    let judge = JudgeParams { cup_radius, ..JudgeParams::default() };
     let (mut tries, mut successes, mut missing) = (0usize, 0usize, 0usize);
     let mut failures: std::collections::BTreeMap<&'static str, usize> = Default::default();
     let mut rows = vec![["scene".to_string(), "success".into(), "reason".into()]];

@@ -136,6 +136,17 @@ impl Default for EvalOptions {
 }
 
 impl EvalOptions {
+    /// These options with the judge simulating the hand `params` plan for: a suction config's
+    /// `cup_radius` is the cup the judge seals, lifts and checks the rim of (a config for a 30 mm cup
+    /// is judged with a 30 mm cup).
+    pub fn for_hand(&self, params: &HandParams) -> EvalOptions {
+        let mut options = self.clone();
+        if let HandParams::Suction(p) = params {
+            options.judge.cup_radius = p.cup_radius;
+        }
+        options
+    }
+
     /// Checks every part; the error names the key.
     pub fn validate(&self) -> Result<()> {
         if let Objective::TopK { k: 0 } = self.objective {
@@ -311,6 +322,7 @@ fn c_hand(c: &Candidate) -> Hand {
 /// Evaluates `params` on one scene. Errors: invalid parameters or options, a scene without truth for
 /// the hand, `Clearing` on a scene without geometry, or a detector error.
 pub fn evaluate_scene(scene: &EvalScene, params: &HandParams, options: &EvalOptions) -> Result<SceneResult> {
+    let options = &options.for_hand(params);
     match options.objective {
         Objective::Top1 => evaluate_top_k(scene, params, options, 1),
         Objective::TopK { k } => evaluate_top_k(scene, params, options, k.max(1)),

@@ -105,6 +105,22 @@ impl ObjectKind {
         matches!(self, ObjectKind::Cable | ObjectKind::FlatCable)
     }
 
+    /// Radius (m) of the suction cup a cell picking this type carries: like a real cell, the
+    /// simulated one sizes its cup for the product. A 20 mm cup at 60 kPa holds 0.094 N m, so a
+    /// 250-450 g soap bottle would have to be taken within 12-26 mm of the point above its centre
+    /// of mass: soap bottles get a 30 mm cup (3.4 times the moment). Hinge leaves and flat cables are
+    /// 20-30 mm wide, too narrow for a 20 mm rim to stay on them: they get a 15 mm cup. Pouches and
+    /// plastic parts keep 20 mm. The suction estimator's `cup_radius` default and the judge's cup for
+    /// the type's scenes (`grasptune eval / tune / judge --object`, datasets of the type) are this;
+    /// the two-finger types report the generic 20 mm cup.
+    pub fn suction_cup_radius(self) -> f64 {
+        match self {
+            ObjectKind::SoapBottle => 0.015,
+            ObjectKind::FlatCable | ObjectKind::Hinge => 0.0075,
+            _ => 0.010,
+        }
+    }
+
     /// The hand the paper picked this type with.
     pub fn hand(self) -> Hand {
         match self {

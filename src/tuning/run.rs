@@ -171,6 +171,8 @@ impl Observer for CallbackObserver {
 trait HandOps: Tunable + Send + Sync + 'static {
     fn wrap(self) -> HandParams;
     fn into_config(self) -> Config;
+    /// The defaults for scenes of `kind` (the trial-0 point and the base of every trial).
+    fn defaults_for(kind: Option<ObjectKind>) -> Self;
 }
 
 impl HandOps for TwoFingerParams {
@@ -180,6 +182,9 @@ impl HandOps for TwoFingerParams {
     fn into_config(self) -> Config {
         Config { two_finger: self, ..Config::default() }
     }
+    fn defaults_for(kind: Option<ObjectKind>) -> Self {
+        Config::for_object(kind).two_finger
+    }
 }
 
 impl HandOps for SuctionParams {
@@ -188,6 +193,9 @@ impl HandOps for SuctionParams {
     }
     fn into_config(self) -> Config {
         Config { suction: self, ..Config::default() }
+    }
+    fn defaults_for(kind: Option<ObjectKind>) -> Self {
+        Config::for_object(kind).suction
     }
 }
 
@@ -339,11 +347,11 @@ fn run_hand<P: HandOps>(
         .with_observer(Box::new(CsvObserver::new(&trials_csv)))
         .with_observer(Box::new(CallbackObserver { progress: progress.clone(), total }));
     if opts.warm_start {
-        study = study.with_enqueued(&as_tuner_params(&P::default())?).map_err(tuner_err)?;
+        study = study.with_enqueued(&as_tuner_params(&P::defaults_for(set.kind))?).map_err(tuner_err)?;
     }
     study = if opts.resume { study.resume_journal(journal) } else { study.with_journal(journal) }.map_err(tuner_err)?;
 
-    let base = P::default();
+    let base = P::defaults_for(set.kind);
     let objective =
         ScenesObjective { scenes: &set.scenes, base: base.clone(), eval: &opts.eval, max_ms: opts.max_ms_per_frame };
     let racing = if opts.racing { RacingConfig::new() } else { RacingConfig::disabled() };

@@ -60,7 +60,8 @@ pub struct JudgeParams {
     pub grip_force: f64,
     /// Radius of the contact patch a finger pad makes (m); torsional friction ~ 2/3 mu F r per pad.
     pub contact_patch_radius: f64,
-    /// Suction cup radius (m).
+    /// Suction cup radius (m). Evaluations set it to the suction config's `cup_radius`
+    /// ([`crate::objective::EvalOptions::for_hand`]): the judge simulates the cup the config plans for.
     pub cup_radius: f64,
     /// Height of the cup (bellows) between the rim and the tool shaft (m).
     pub cup_height: f64,
