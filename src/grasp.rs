@@ -48,6 +48,10 @@ pub struct ScoreParts {
     /// what lies beyond (1 = nothing lies on it or stands taller beside it).
     #[serde(default = "fully_exposed")]
     pub exposure: f64,
+    /// Centrality on the gripped surface, in [0, 1]: 1 at its middle, 0 toward its ends (where a
+    /// long object swings out of the fingers).
+    #[serde(default = "fully_exposed")]
+    pub centrality: f64,
 }
 
 fn fully_exposed() -> f64 {

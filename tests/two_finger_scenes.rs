@@ -235,6 +235,7 @@ fn bad_parameters_are_refused_naming_the_key() {
         weight_height: 0.0,
         weight_linearity: 0.0,
         weight_exposure: 0.0,
+        weight_centrality: 0.0,
         ..d.clone()
     };
     assert!(zero.validate().is_err());

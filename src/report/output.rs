@@ -84,6 +84,7 @@ impl CsvRow for TwoFingerGrasp {
             "height_part",
             "linearity_part",
             "exposure_part",
+            "centrality_part",
         ]
     }
     fn row(&self) -> Vec<String> {
@@ -107,6 +108,7 @@ impl CsvRow for TwoFingerGrasp {
                 p.height,
                 p.linearity,
                 p.exposure,
+                p.centrality,
             ]
             .map(f),
         );

@@ -13,6 +13,13 @@
 //! go down: 1 for an object on top of the pile, less the more of its outline disappears under
 //! others. One view cannot tell "lies on" from "stands taller beside"; both count, so the estimator
 //! prefers what is locally on top. Holes (no reading) are no border step either way.
+//!
+//! The same surfaces give the centrality metric: how near a grasp is to the middle of the surface
+//! it grips. A long object (a banana) gripped near one end swings out of the fingers about the grip
+//! axis; its centre of mass lies under the middle of its visible surface. Centrality is
+//! `1 - d / (2 r)`, clamped to [0, 1], with `d` the distance from the grasp to the surface's
+//! centroid and `r` the surface's RMS radius (about 0.29 of a long surface's length): 1 at the
+//! middle, 0 from about 0.6 of the half-length outward.
 
 use crate::depth::components::label_4_connected;
 
@@ -25,6 +32,8 @@ pub struct Exposure {
     labels: Vec<u32>,
     /// Exposure of surface `l` at index `l` (index 0 unused), in [0, 1].
     exposure: Vec<f32>,
+    /// Centroid (grid samples) and RMS radius of surface `l` at index `l`.
+    shape: Vec<([f64; 2], f64)>,
 }
 
 impl Exposure {
@@ -62,26 +71,60 @@ impl Exposure {
         }
         let exposure =
             up.iter().zip(&border).map(|(&u, &b)| if b == 0 { 1.0 } else { 1.0 - u as f32 / b as f32 }).collect();
-        Exposure { width: w, height: h, labels, exposure }
+        // Moments of each surface's samples: count, sums of x, y and of x^2 + y^2.
+        let mut moments = vec![[0.0f64; 4]; count + 1];
+        for (i, &l) in labels.iter().enumerate() {
+            let (x, y) = ((i % w) as f64, (i / w) as f64);
+            let m = &mut moments[l as usize];
+            m[0] += 1.0;
+            m[1] += x;
+            m[2] += y;
+            m[3] += x * x + y * y;
+        }
+        let shape = moments
+            .iter()
+            .map(|m| {
+                let n = m[0].max(1.0);
+                let c = [m[1] / n, m[2] / n];
+                let var = (m[3] / n - c[0] * c[0] - c[1] * c[1]).max(0.0);
+                (c, var.sqrt())
+            })
+            .collect();
+        Exposure { width: w, height: h, labels, exposure, shape }
+    }
+
+    /// The surface at working-grid sample `(i, j)` (fractional, rounded); where that sample has no
+    /// reading, the first labelled one among its 8 neighbours; `None` when there is none.
+    fn surface_at(&self, i: f64, j: f64) -> Option<usize> {
+        let (x, y) = (i.round() as i64, j.round() as i64);
+        let offsets = [(0, 0), (-1, 0), (1, 0), (0, -1), (0, 1), (-1, -1), (1, -1), (-1, 1), (1, 1)];
+        offsets.iter().find_map(|&(dx, dy)| {
+            let (u, v) = (x + dx, y + dy);
+            if u < 0 || v < 0 || u as usize >= self.width || v as usize >= self.height {
+                return None;
+            }
+            let label = self.labels[v as usize * self.width + u as usize];
+            (label != 0).then_some(label as usize)
+        })
+    }
+
+    /// Centrality (see the module docs) of a grasp at working-grid sample `(i, j)` on the surface
+    /// found as [`Exposure::at`] finds it; 1 when there is none (no evidence against the grasp).
+    pub fn centrality(&self, i: f64, j: f64) -> f32 {
+        let Some(l) = self.surface_at(i, j) else { return 1.0 };
+        let ([cx, cy], r) = self.shape[l];
+        let d = ((i - cx).powi(2) + (j - cy).powi(2)).sqrt();
+        if r <= 0.0 {
+            return 1.0;
+        }
+        (1.0 - d / (2.0 * r)).clamp(0.0, 1.0) as f32
     }
 
     /// Exposure of the surface at working-grid sample `(i, j)` (fractional, rounded); where that
     /// sample has no reading, of the first labelled sample among its 8 neighbours; 1 (no evidence of
     /// anything on top) when there is none.
     pub fn at(&self, i: f64, j: f64) -> f32 {
-        let (x, y) = (i.round() as i64, j.round() as i64);
-        let offsets = [(0, 0), (-1, 0), (1, 0), (0, -1), (0, 1), (-1, -1), (1, -1), (-1, 1), (1, 1)];
-        for (dx, dy) in offsets {
-            let (u, v) = (x + dx, y + dy);
-            if u < 0 || v < 0 || u as usize >= self.width || v as usize >= self.height {
-                continue;
-            }
-            let label = self.labels[v as usize * self.width + u as usize];
-            if label != 0 {
-                return self.exposure[label as usize];
-            }
-        }
-        1.0
+        self.surface_at(i, j).map_or(1.0, |l| self.exposure[l])
     }
 }
 
@@ -188,5 +231,27 @@ mod tests {
                 }
             }
         }
+    }
+
+    #[test]
+    fn centrality_is_one_at_the_middle_of_a_long_surface_and_falls_to_its_ends() {
+        // A 41 x 3 bar at 0.76 m over a floor at 0.8 m: centroid (22, 3), RMS radius
+        // sqrt((41^2 - 1) / 12 + (3^2 - 1) / 12) = 11.86.
+        let (w, h) = (45, 7);
+        let mut d = vec![0.8f32; w * h];
+        for y in 2..5 {
+            for x in 2..43 {
+                d[y * w + x] = 0.76;
+            }
+        }
+        let e = Exposure::measure(&d, w, h, 0.004);
+        let r = ((41.0f64 * 41.0 - 1.0) / 12.0 + (9.0 - 1.0) / 12.0).sqrt();
+        assert_eq!(e.centrality(22.0, 3.0), 1.0);
+        let near_end = e.centrality(4.0, 3.0) as f64;
+        assert!((near_end - (1.0 - 18.0 / (2.0 * r))).abs() < 1e-5, "{near_end}");
+        assert!(e.centrality(12.0, 3.0) > e.centrality(6.0, 3.0));
+        let mut holes = d.clone();
+        holes.fill(f32::NAN);
+        assert_eq!(Exposure::measure(&holes, w, h, 0.004).centrality(5.0, 3.0), 1.0, "no surface: no evidence");
     }
 }

@@ -23,9 +23,10 @@
 //!    left and right candidates on one row pair up into grasps ([`pairing`]).
 //! 4. **Priority ordering.** Each candidate's normalised proximity (nearness of its top to the camera
 //!    among the frame's candidates), convex height (1 from twice the insertion depth up), linearity
-//!    and the exposure of the surface it grips (how much of that surface's outline is not under
-//!    something nearer, [`exposure`]: not the paper's, it keeps pinned objects down the list) make
-//!    a weighted mean, the score; candidates within `merge_radius` and `merge_angle_deg` of a better
+//!    the exposure of the surface it grips (how much of that surface's outline is not under
+//!    something nearer, [`exposure`]: not the paper's, it keeps pinned objects down the list) and
+//!    its centrality on that surface (near the middle: a long object gripped at one end swings out;
+//!    not the paper's either) make a weighted mean, the score; candidates within `merge_radius` and `merge_angle_deg` of a better
 //!    one merge into it ([`merge`]); the rest are ranked by score.
 //!
 //! Output geometry (DESIGN.md section 2): `u, v` = midway between the two contacts in the original
@@ -33,7 +34,8 @@
 //! close: the paper's `min(min(z_top_L, z_top_R) + insertion_depth, min(z_bottom_L, z_bottom_R))`,
 //! lowered where both fingers' footprints are free by up to `extra_insertion_depth` (to
 //! `tip_clearance` above what lies under them; see [`pairing`]) so that round objects are gripped
-//! at their widest, not above it; `z_top` =
+//! at their widest, not above it (pairs whose tips stay less than `min_insertion_ratio` object widths
+//! below their top are dropped: a round object squeezes out upward); `z_top` =
 //! `max(z_top_L, z_top_R)`, the top of the convex portion both fingers grip; `angle` = the closing
 //! line in the original image from +u toward +v, in [0, pi); `object_width` = the distance between
 //! the contacts at `z_tip`; `opening_width` = the hand width used (the smallest supported one >=
@@ -186,8 +188,14 @@ pub fn detect(
     // Priority ordering: normalise, score, merge, rank.
     // A convex portion twice the insertion depth grips the whole finger depth with as much again to spare.
     let norm = Normaliser::new(raw.iter().map(|g| g.pair.z_top as f64), 2.0 * params.insertion_depth);
-    let weights = [params.weight_proximity, params.weight_height, params.weight_linearity, params.weight_exposure];
-    let surfaces = if params.weight_exposure > 0.0 {
+    let weights = [
+        params.weight_proximity,
+        params.weight_height,
+        params.weight_linearity,
+        params.weight_exposure,
+        params.weight_centrality,
+    ];
+    let surfaces = if params.weight_exposure > 0.0 || params.weight_centrality > 0.0 {
         Exposure::measure(&grid.depth, grid.width, grid.height, params.edge_threshold as f32)
     } else {
         Exposure::default()
@@ -201,8 +209,10 @@ pub fn detect(
                 height: norm.height(g.pair.convex_height as f64),
                 linearity: g.pair.linearity as f64,
                 exposure: surfaces.at(i, j) as f64, // 1 everywhere when not measured
+                centrality: surfaces.centrality(i, j) as f64,
             };
-            (weighted_score([parts.proximity, parts.height, parts.linearity, parts.exposure], weights), parts)
+            let values = [parts.proximity, parts.height, parts.linearity, parts.exposure, parts.centrality];
+            (weighted_score(values, weights), parts)
         })
         .collect();
     let mut order: Vec<usize> = (0..raw.len()).collect();
@@ -261,7 +271,7 @@ fn all_finite(g: &TwoFingerGrasp) -> bool {
     [g.u, g.v, g.score, g.angle, g.opening_width, g.convex_height, g.linearity, g.object_width, g.z_top]
         .iter()
         .chain(&g.position)
-        .chain(&[p.proximity, p.height, p.linearity, p.exposure])
+        .chain(&[p.proximity, p.height, p.linearity, p.exposure, p.centrality])
         .all(|x| x.is_finite())
 }
 

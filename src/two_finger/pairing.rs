@@ -150,6 +150,9 @@ pub fn pair_row(
             let Some(fit) = fit_fingers(l, r, span, z_tip, params, cfg) else { continue };
             let depths = TipDepths { paper: z_tip, bottom: z_bottom, top: highest.min(lt).min(rt) };
             let fit = deepen(l, r, span, depths, fit, row.under_finger, params, cfg);
+            if ((fit.z_tip - depths.top) as f64) < params.min_insertion_ratio * fit.object_width - tol as f64 {
+                continue; // the tips stop above the widest part: the object squeezes out upward
+            }
             counts.kept += 1;
             out.push(Pair {
                 row: y as u32,
@@ -426,11 +429,36 @@ mod tests {
         let l = [cand(Side::Left, 9, 10, 0.76, 0.8)];
         let r = [cand(Side::Right, 46, 45, 0.76, 0.8)];
         // 36 samples: 73.4 mm at 0.775 (opening 0.085 continuous max fits 83.4), 75.3 mm at 0.795.
-        let p = TwoFingerParams { opening_widths: vec![], max_opening: 0.084, ..Default::default() };
+        // (15 mm down a 73 mm wide box is less than the default insertion ratio: not tested here.)
+        let p = TwoFingerParams {
+            opening_widths: vec![],
+            max_opening: 0.084,
+            min_insertion_ratio: 0.0,
+            ..Default::default()
+        };
         let cfg = PairConfig { focal: 380.0, max_span: 200.0 };
         let (mut out, mut counts) = (vec![], PairCounts::default());
         pair_row(0, maps(&depth, &object), &l, &r, &p, &cfg, &mut out, &mut counts);
         assert_eq!(out.len(), 1);
         assert!((out[0].z_tip - 0.775).abs() < 1e-6, "{:?}", out[0]);
+    }
+
+    #[test]
+    fn tips_stopped_above_the_insertion_ratio_drop_the_pair() {
+        // The ledge stops the first box's tips 15 mm below its top; the box is 20 samples at 0.775 m
+        // (40.8 mm) wide: 0.37 widths down. The second box's tips reach 35 mm down.
+        let (mut depth, object, lefts, rights) = two_boxes();
+        depth[4..9].fill(0.776);
+        let cfg = PairConfig { focal: 380.0, max_span: 200.0 };
+        let run = |ratio: f64| {
+            let p = TwoFingerParams { min_insertion_ratio: ratio, ..Default::default() };
+            let (mut out, mut counts) = (vec![], PairCounts::default());
+            pair_row(0, maps(&depth, &object), &lefts, &rights, &p, &cfg, &mut out, &mut counts);
+            out.iter().map(|p| p.left).collect::<Vec<_>>()
+        };
+        let (first, second) = (lefts[0].edge.contact(), lefts[1].edge.contact());
+        assert_eq!(run(0.36), vec![first, second]);
+        assert_eq!(run(0.38), vec![second], "15 mm down is 0.37 widths");
+        assert!(run(0.9).is_empty(), "35 mm down is 0.86 widths");
     }
 }

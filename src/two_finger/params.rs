@@ -68,6 +68,14 @@ pub struct TwoFingerParams {
     /// Minimum convex-portion height (metres), `min(z_bottom_L, z_bottom_R) - max(z_top_L, z_top_R)`.
     /// Default 0.008.
     pub min_convex_height: f64,
+    /// Smallest finger-tip depth below the gripped portion's top, as a fraction of the object width
+    /// at the tips. A round object is widest near mid-height, and the tips must reach that far or the
+    /// fingers press on a surface that faces up and out of the friction cone (the object squeezes out
+    /// upward). Where neighbours or the bin floor stop the tips higher, the pair is dropped. On
+    /// simulated potatoes, tips less than 0.3 widths down slipped 9 times in 13, deeper ones once
+    /// in 26. Default 0.35 (80 scenes each: potato 72 -> 81 %, nugget 59 -> 64 %); 0 = any depth (the
+    /// paper).
+    pub min_insertion_ratio: f64,
     /// Grasps whose centres are closer than this (metres, 3-D camera frame) and whose closing
     /// directions differ by less than `merge_angle_deg` are merged (the best one is kept). Default 0.01.
     pub merge_radius: f64,
@@ -88,6 +96,10 @@ pub struct TwoFingerParams {
     /// 2 moved nugget and potato clearing by about a point and cost banana five, so it is left to the
     /// tuner (range 0-4).
     pub weight_exposure: f64,
+    /// Weight of the grasp's centrality on the gripped surface (see
+    /// [`exposure`](super::exposure)): a long object gripped near one end swings out of the fingers.
+    /// Default 1.
+    pub weight_centrality: f64,
     /// Largest angle (degrees) between a contact edge, fitted over the finger's width, and the normal
     /// to the closing line. A finger pressing on a surface more oblique than the friction cone
     /// (`atan(mu)`: 27 deg for mu = 0.5, 31 deg for 0.6) pushes the object sideways out of the grip;
@@ -124,12 +136,14 @@ impl Default for TwoFingerParams {
             max_opening: 0.085,
             opening_widths: vec![0.02, 0.03, 0.04, 0.05, 0.06, 0.07, 0.08],
             min_convex_height: 0.008,
+            min_insertion_ratio: 0.35,
             merge_radius: 0.01,
             merge_angle_deg: 20.0,
             weight_proximity: 1.0,
             weight_height: 1.0,
             weight_linearity: 2.0,
             weight_exposure: 0.0,
+            weight_centrality: 1.0,
             max_contact_angle_deg: 20.0,
             linearity_tolerance: 0.002,
             working_resolution: 0.002,
@@ -170,7 +184,7 @@ impl TwoFingerParams {
 }
 
 /// Names of the numeric fields reachable by [`Tunable::get`] / [`Tunable::set`].
-const SCALARS: [&str; 24] = [
+const SCALARS: [&str; 26] = [
     "angle_step_deg",
     "edge_threshold",
     "edge_settle",
@@ -184,12 +198,14 @@ const SCALARS: [&str; 24] = [
     "min_opening",
     "max_opening",
     "min_convex_height",
+    "min_insertion_ratio",
     "merge_radius",
     "merge_angle_deg",
     "weight_proximity",
     "weight_height",
     "weight_linearity",
     "weight_exposure",
+    "weight_centrality",
     "max_contact_angle_deg",
     "linearity_tolerance",
     "working_resolution",
@@ -214,12 +230,14 @@ impl TwoFingerParams {
             "min_opening" => &mut self.min_opening,
             "max_opening" => &mut self.max_opening,
             "min_convex_height" => &mut self.min_convex_height,
+            "min_insertion_ratio" => &mut self.min_insertion_ratio,
             "merge_radius" => &mut self.merge_radius,
             "merge_angle_deg" => &mut self.merge_angle_deg,
             "weight_proximity" => &mut self.weight_proximity,
             "weight_height" => &mut self.weight_height,
             "weight_linearity" => &mut self.weight_linearity,
             "weight_exposure" => &mut self.weight_exposure,
+            "weight_centrality" => &mut self.weight_centrality,
             "max_contact_angle_deg" => &mut self.max_contact_angle_deg,
             "linearity_tolerance" => &mut self.linearity_tolerance,
             "working_resolution" => &mut self.working_resolution,
@@ -262,12 +280,14 @@ impl Tunable for TwoFingerParams {
             ParamSpec::float("tip_clearance", 0.001, 0.015, "m", "gap kept above the nearest reading under a tip"),
             ParamSpec::float("clearance", 0.0, 0.03, "m", "extra opening beyond the object width"),
             ParamSpec::float("min_convex_height", 0.002, 0.03, "m", "minimum convex-portion height"),
+            ParamSpec::float("min_insertion_ratio", 0.0, 0.6, "", "least tip depth below the top, in object widths"),
             ParamSpec::float("merge_radius", 0.002, 0.03, "m", "distance below which grasps merge"),
             ParamSpec::float("merge_angle_deg", 5.0, 45.0, "deg", "angle below which nearby grasps merge"),
             ParamSpec::float("weight_proximity", 0.0, 4.0, "", "score weight of nearness to the camera"),
             ParamSpec::float("weight_height", 0.0, 4.0, "", "score weight of convex-portion height"),
             ParamSpec::float("weight_linearity", 0.0, 4.0, "", "score weight of contact-edge linearity"),
             ParamSpec::float("weight_exposure", 0.0, 4.0, "", "score weight of the gripped surface's exposure"),
+            ParamSpec::float("weight_centrality", 0.0, 4.0, "", "score weight of nearness to the surface's middle"),
             ParamSpec::float("max_contact_angle_deg", 5.0, 90.0, "deg", "most oblique contact edge a finger takes"),
             ParamSpec::log_float("linearity_tolerance", 0.0005, 0.01, "m", "edge residual halving straightness"),
             ParamSpec::float("working_resolution", 0.001, 0.004, "m", "size of one working-grid sample"),
@@ -329,14 +349,21 @@ impl Tunable for TwoFingerParams {
             previous = w;
         }
         check_range(t, "min_convex_height", self.min_convex_height, 0.0, 0.5)?;
+        check_range(t, "min_insertion_ratio", self.min_insertion_ratio, 0.0, 5.0)?;
         check_range(t, "merge_radius", self.merge_radius, 0.0, 0.5)?;
         check_range(t, "merge_angle_deg", self.merge_angle_deg, 0.0, 90.0)?;
         check_range(t, "weight_proximity", self.weight_proximity, 0.0, 100.0)?;
         check_range(t, "weight_height", self.weight_height, 0.0, 100.0)?;
         check_range(t, "weight_linearity", self.weight_linearity, 0.0, 100.0)?;
         check_range(t, "weight_exposure", self.weight_exposure, 0.0, 100.0)?;
-        if self.weight_proximity + self.weight_height + self.weight_linearity + self.weight_exposure <= 0.0 {
-            return Err(Error::param(Self::key("weight_proximity"), "the four score weights must not all be zero"));
+        check_range(t, "weight_centrality", self.weight_centrality, 0.0, 100.0)?;
+        let weights = self.weight_proximity
+            + self.weight_height
+            + self.weight_linearity
+            + self.weight_exposure
+            + self.weight_centrality;
+        if weights <= 0.0 {
+            return Err(Error::param(Self::key("weight_proximity"), "the five score weights must not all be zero"));
         }
         check_range(t, "max_contact_angle_deg", self.max_contact_angle_deg, 0.0, 90.0)?;
         check_range(t, "linearity_tolerance", self.linearity_tolerance, 1e-5, 0.1)?;
