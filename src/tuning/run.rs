@@ -290,15 +290,22 @@ struct ExportScores {
     select: f64,
 }
 
-/// Which candidate to export instead of the default, if any: among those at least as good as the
-/// default on the selection scenes, the best over tuning and selection scenes pooled (weighted by
-/// their scene counts), when it beats the default's pooled score. Ties keep the earlier candidate.
+/// How many selection scenes (of binary outcomes) a candidate must win by before it replaces the
+/// default. With 20 selection scenes a one-scene lead is noise: on the demo's nine types, four
+/// configs that led by one scene (or tied) lost 1-3 of 20 test scenes to the default.
+const SELECTION_MARGIN_SCENES: f64 = 2.0;
+
+/// Which candidate to export instead of the default, if any: among those that beat the default on
+/// the selection scenes by [`SELECTION_MARGIN_SCENES`] scenes' worth, the best over tuning and
+/// selection scenes pooled (weighted by their scene counts), when it beats the default's pooled
+/// score. Ties keep the earlier candidate.
 fn choose_export(default: ExportScores, candidates: &[ExportScores], n_tune: usize, n_select: usize) -> Option<usize> {
     let (a, b) = (n_tune as f64, n_select as f64);
     let pooled = |s: &ExportScores| (s.tune * a + s.select * b) / (a + b).max(1.0);
+    let margin = SELECTION_MARGIN_SCENES / b.max(1.0) - 1e-9;
     let mut best = (pooled(&default), None);
     for (i, c) in candidates.iter().enumerate() {
-        if c.select >= default.select && pooled(c) > best.0 {
+        if c.select >= default.select + margin && pooled(c) > best.0 {
             best = (pooled(c), Some(i));
         }
     }
@@ -540,17 +547,19 @@ mod tests {
     #[test]
     fn export_needs_the_selection_scenes_and_the_pooled_score_to_agree() {
         let default = s(0.50, 0.50);
-        // Better on both: exported.
-        assert_eq!(choose_export(default, &[s(0.70, 0.60)], 16, 8), Some(0));
+        // Better on both, by two of the 8 selection scenes: exported.
+        assert_eq!(choose_export(default, &[s(0.70, 0.75)], 16, 8), Some(0));
+        // By one selection scene only: noise, the default stays.
+        assert_eq!(choose_export(default, &[s(0.90, 0.625)], 16, 8), None);
         // A lucky streak on the selection scenes but worse over all 24 scenes: the default stays.
-        assert_eq!(choose_export(default, &[s(0.30, 0.75)], 16, 8), None);
+        assert_eq!(choose_export(default, &[s(0.30, 0.875)], 16, 8), None);
         // Great on its own tuning scenes but worse on the selection scenes: the default stays.
         assert_eq!(choose_export(default, &[s(0.95, 0.375)], 16, 8), None);
         // Equal everywhere: no reason to change.
         assert_eq!(choose_export(default, &[s(0.50, 0.50)], 16, 8), None);
         // Of two admissible candidates the better pooled one wins; ties keep the earlier.
-        assert_eq!(choose_export(default, &[s(0.60, 0.50), s(0.80, 0.625)], 16, 8), Some(1));
-        assert_eq!(choose_export(default, &[s(0.80, 0.625), s(0.80, 0.625)], 16, 8), Some(0));
+        assert_eq!(choose_export(default, &[s(0.60, 0.75), s(0.80, 0.875)], 16, 8), Some(1));
+        assert_eq!(choose_export(default, &[s(0.80, 0.75), s(0.80, 0.75)], 16, 8), Some(0));
         assert_eq!(choose_export(default, &[], 16, 8), None);
     }
 }
