@@ -58,6 +58,9 @@ fn tune_writes_config_reports_and_plots_and_the_same_seed_gives_the_same_trials(
     for key in ["[provenance]", "dataset", "seed", "sampler", "tuned_test_score", "default_test_score", "[suction]"] {
         assert!(config.contains(key), "config lacks {key}:\n{config}");
     }
+    // The exported config plans for the cup of the hinge cell (not the generic 20 mm one).
+    let exported = Config::load(&a.join("config.toml")).unwrap();
+    assert_eq!(exported.suction.cup_radius, grasptune::sim::ObjectKind::Hinge.suction_cup_radius());
     let trials = trials_without_seconds(&a.join("trials.csv"));
     assert_eq!(trials.len(), 7, "header + 6 trials");
     assert_trial_0_is_the_default(&trials, &read(&a.join("summary.csv")));

@@ -38,7 +38,9 @@ use query::SceneQuery;
 /// The robot the judge simulates. Lengths in metres, angles in degrees, forces in newtons.
 ///
 /// The defaults are a realistic cell: a parallel gripper with 10 mm wide, 8 mm thick, 40 mm long
-/// fingers squeezing with 20 N; a 20 mm bellows cup at 60 kPa vacuum on a 24 mm tool shaft.
+/// fingers squeezing with 20 N; a 20 mm bellows cup at 60 kPa vacuum on a 24 mm tool shaft. Evaluations
+/// replace the cup by the one the suction config plans for, whose default depends on the object type
+/// ([`crate::sim::ObjectKind::suction_cup_radius`]).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct JudgeParams {
