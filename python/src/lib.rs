@@ -705,7 +705,9 @@ impl PyDataset {
 /// objective. `source` is a dataset folder or a built-in object type name (then `n_scenes` piles of
 /// `objects` objects made in memory from `scene_seed`, exactly as `grasptune eval --object` makes
 /// them). `hand` defaults to the type's / dataset's hand. `seed` seeds the judge's noise; `objective`
-/// is "top1" or "clearing" (bin-clearing episodes, slower).
+/// is "top1" or "clearing" (bin-clearing episodes, slower). Parameters are applied over the defaults
+/// of the scenes' object type, whose cell carries its own suction cup (`cup_radius`: 15 mm for soap
+/// bottles, 7.5 mm for hinges and flat cables, else 10 mm); the judge lifts with the config's cup.
 #[pyclass(name = "Evaluator", module = "grasptune", frozen)]
 struct PyEvaluator {
     scenes: Arc<Vec<EvalScene>>,

@@ -9,8 +9,9 @@
 //! or off a narrow leaf. The paper names the first three "such as"; the fourth is the suction
 //! counterpart of the two-finger proximity term (in a pile, an object lower down is usually held by
 //! the ones on top of it). Each metric is graded A (at most the A threshold; at least, for the edge
-//! distance), C (beyond the C threshold) or B; the score is `#A - #C`, from -5 to 5. The order in which pixels are tried is by score, then by the tie-break
-//! metric, then by pixel index (so that the order is total and runs are reproducible).
+//! distance), C (beyond the C threshold) or B; the score is `#A - #C`, from -5 to 5. The order in
+//! which pixels are tried is by score, then by the tie-break metric, then by pixel index (so that
+//! the order is total and runs are reproducible).
 
 use std::cmp::Ordering;
 
