@@ -90,4 +90,8 @@ pub struct SuctionGrasp {
     /// camera axis (metres).
     #[serde(default)]
     pub depth_below_top: f64,
+    /// How far the contact lies inside its flat area: the distance to the nearest non-flat pixel, dropout
+    /// holes filled (metres).
+    #[serde(default)]
+    pub edge_distance: f64,
 }

@@ -66,6 +66,7 @@ fn suction(cam: &Camera, at: [f32; 3], approach: [f32; 3]) -> SuctionGrasp {
         normal_variance: 0.0,
         approach_angle: 0.0,
         depth_below_top: 0.0,
+        edge_distance: 0.0,
     }
 }
 

@@ -135,6 +135,7 @@ impl CsvRow for SuctionGrasp {
             "normal_variance",
             "approach_angle",
             "depth_below_top",
+            "edge_distance",
         ]
     }
     fn row(&self) -> Vec<String> {
@@ -147,7 +148,15 @@ impl CsvRow for SuctionGrasp {
         );
         r.push(self.region.to_string());
         r.extend(
-            [self.area, self.centroid_distance, self.normal_variance, self.approach_angle, self.depth_below_top].map(f),
+            [
+                self.area,
+                self.centroid_distance,
+                self.normal_variance,
+                self.approach_angle,
+                self.depth_below_top,
+                self.edge_distance,
+            ]
+            .map(f),
         );
         r
     }
@@ -214,6 +223,7 @@ mod tests {
             normal_variance: 0.0,
             approach_angle: 0.0,
             depth_below_top: 0.0,
+            edge_distance: 0.0,
         }
     }
 

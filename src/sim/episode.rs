@@ -329,6 +329,7 @@ mod tests {
                     normal_variance: 0.0,
                     approach_angle: 0.0,
                     depth_below_top: 0.0,
+                    edge_distance: 0.0,
                 })
             };
             if floor_first {

@@ -55,6 +55,7 @@ pub fn rank(cloud: &Cloud, normals: &[[f32; 3]], mut candidates: Vec<Candidate>,
                 normal_variance: c.pixel.normal_variance as f64,
                 approach_angle: c.pixel.approach_angle as f64,
                 depth_below_top: c.pixel.depth_below_top as f64,
+                edge_distance: c.pixel.edge_distance as f64,
             }
         })
         .collect()
