@@ -46,15 +46,16 @@ pub struct ScoreParts {
     pub linearity: f64,
     /// Exposure of the gripped surface, in [0, 1]: the fraction of its outline that steps down to
     /// what lies beyond (1 = nothing lies on it or stands taller beside it).
-    #[serde(default = "fully_exposed")]
+    #[serde(default = "one")]
     pub exposure: f64,
     /// Centrality on the gripped surface, in [0, 1]: 1 at its middle, 0 toward its ends (where a
     /// long object swings out of the fingers).
-    #[serde(default = "fully_exposed")]
+    #[serde(default = "one")]
     pub centrality: f64,
 }
 
-fn fully_exposed() -> f64 {
+/// The default of a score part older files lack: 1, no evidence against the grasp.
+fn one() -> f64 {
     1.0
 }
 

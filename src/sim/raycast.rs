@@ -8,9 +8,10 @@
 //!
 //! A rounded box is the union of three slabs (the inner box grown by the border radius along one
 //! axis), twelve edge cylinders and eight corner balls, and each has a closed-form ray intersection:
-//! the first hit over the 23 is exact. Compounds holding a rounded box are cast part by part; every
-//! other shape goes to parry, whose cuboids, balls, cylinders, capsules and convex hulls are exact
-//! (the tests check them against closed forms too).
+//! the first hit over the 23 is exact. Cylinders keep parry's (exact) time of impact with the normal
+//! of the nearest surface at the hit (parry's is up to 20 degrees off near a cap's rim). Compounds
+//! holding either are cast part by part; every other shape goes to parry, whose cuboids, balls,
+//! capsules and convex hulls are exact (the tests check them against closed forms too).
 
 use parry3d::math::{Pose, Vector};
 use parry3d::query::{Ray, RayIntersection};
@@ -42,7 +43,7 @@ pub fn cast_ray_and_get_normal(
             return Some(hit);
         }
         if let Some(c) = shape.as_compound() {
-            if c.shapes().iter().any(|(_, s)| s.as_round_cuboid().is_some() || s.as_cylinder().is_some()) {
+            if holds(shape, |s| s.as_round_cuboid().is_some() || s.as_cylinder().is_some()) {
                 let mut best: Option<RayIntersection> = None;
                 for (part_pose, part) in c.shapes() {
                     let limit = best.map_or(max_toi, |b| b.time_of_impact);
@@ -63,13 +64,15 @@ pub fn cast_ray_and_get_normal(
 /// [`cast_ray_and_get_normal`] without the normal (parry's times of impact are exact but for the
 /// rounded box).
 pub fn cast_ray(shape: &dyn Shape, pose: &Pose, ray: &Ray, max_toi: f32, solid: bool) -> Option<f32> {
-    let rounded = |s: &dyn Shape| s.as_round_cuboid().is_some();
-    if solid
-        && (rounded(shape) || shape.as_compound().is_some_and(|c| c.shapes().iter().any(|(_, s)| rounded(s.as_ref()))))
-    {
+    if solid && holds(shape, |s| s.as_round_cuboid().is_some()) {
         return cast_ray_and_get_normal(shape, pose, ray, max_toi, solid).map(|h| h.time_of_impact);
     }
     shape.cast_ray(pose, ray, max_toi, solid)
+}
+
+/// Whether `is` holds for `shape` or, when it is a compound, for one of its parts.
+fn holds(shape: &dyn Shape, is: impl Fn(&dyn Shape) -> bool) -> bool {
+    is(shape) || shape.as_compound().is_some_and(|c| c.shapes().iter().any(|(_, s)| is(s.as_ref())))
 }
 
 /// Outward normal of the surface nearest to `p` on the cylinder along local y (half height `hh`,

@@ -307,29 +307,27 @@ impl Tunable for SuctionParams {
         if self.max_trials == 0 || self.max_trials > 100_000 {
             return Err(Error::param("suction.max_trials", format!("must be in [1, 100000], got {}", self.max_trials)));
         }
-        // Grade A must be at least as good as grade C (smaller is better for every metric).
-        for (a_name, a, c_name, c) in [
-            ("centroid_distance_a", self.centroid_distance_a, "centroid_distance_c", self.centroid_distance_c),
-            ("variance_a", self.variance_a, "variance_c", self.variance_c),
-            ("approach_angle_a_deg", self.approach_angle_a_deg, "approach_angle_c_deg", self.approach_angle_c_deg),
-            ("depth_below_top_a", self.depth_below_top_a, "depth_below_top_c", self.depth_below_top_c),
+        // Grade A must be at least as good as grade C: smaller is better for every metric but the
+        // distance inside the flat area.
+        for (a_name, a, c_name, c, smaller_is_better) in [
+            ("centroid_distance_a", self.centroid_distance_a, "centroid_distance_c", self.centroid_distance_c, true),
+            ("variance_a", self.variance_a, "variance_c", self.variance_c, true),
+            (
+                "approach_angle_a_deg",
+                self.approach_angle_a_deg,
+                "approach_angle_c_deg",
+                self.approach_angle_c_deg,
+                true,
+            ),
+            ("depth_below_top_a", self.depth_below_top_a, "depth_below_top_c", self.depth_below_top_c, true),
+            ("edge_distance_a", self.edge_distance_a, "edge_distance_c", self.edge_distance_c, false),
         ] {
-            if a > c {
+            if (smaller_is_better && a > c) || (!smaller_is_better && a < c) {
                 return Err(Error::param(
                     format!("suction.{a_name}"),
                     format!("grade A threshold {a} is worse than the grade C threshold suction.{c_name} = {c}"),
                 ));
             }
-        }
-        // Larger is better for the distance inside the flat area.
-        if self.edge_distance_a < self.edge_distance_c {
-            return Err(Error::param(
-                "suction.edge_distance_a",
-                format!(
-                    "grade A threshold {} is worse than the grade C threshold suction.edge_distance_c = {}",
-                    self.edge_distance_a, self.edge_distance_c
-                ),
-            ));
         }
         Ok(())
     }

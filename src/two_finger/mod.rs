@@ -26,7 +26,8 @@
 //!    the exposure of the surface it grips (how much of that surface's outline is not under
 //!    something nearer, [`exposure`]: not the paper's, it keeps pinned objects down the list) and
 //!    its centrality on that surface (near the middle: a long object gripped at one end swings out;
-//!    not the paper's either) make a weighted mean, the score; candidates within `merge_radius` and `merge_angle_deg` of a better
+//!    not the paper's either) make a weighted mean, the score; candidates within `merge_radius` and
+//!    `merge_angle_deg` of a better
 //!    one merge into it ([`merge`]); the rest are ranked by score.
 //!
 //! Output geometry (DESIGN.md section 2): `u, v` = midway between the two contacts in the original
