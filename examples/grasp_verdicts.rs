@@ -8,7 +8,8 @@
 //! Scenes are those of `grasptune eval --object TYPE --scenes N --scene-seed 100` (the README's
 //! figures). Columns: scene, rank (0 = top-1), ok (1/0), reason (`ok` or the failure), score, the
 //! five normalised parts, object width, opening, convex height, the gripped portion's top and the
-//! finger-tip depth (metres), and the tip depth below the top in object widths.
+//! finger-tip depth (metres), the tip depth below the top in object widths, and the grasp's support
+//! (raw candidates merged into it: rows and neighbouring angles).
 //!
 //! On the default config (80 scenes, top-10), the finding that set the current work: at least one
 //! of the ten grasps succeeds in 97-99 % of scenes of every type, so the candidates are there and
@@ -21,10 +22,11 @@ use std::io::Write;
 use std::path::Path;
 
 use grasptune::config::Config;
-use grasptune::objective::{judge_candidate, EvalOptions, HandParams};
+use grasptune::objective::{judge_candidate, EvalOptions};
 use grasptune::sim::episode::Candidate;
 use grasptune::sim::{Hand, ObjectKind};
 use grasptune::tuning::{build_scenes, SceneSource};
+use grasptune::two_finger;
 
 const SCENE_SEED: u64 = 100;
 
@@ -39,23 +41,24 @@ fn main() {
     let eval = EvalOptions::default();
     let source = SceneSource::Synthetic { kind, scenes, objects: None, seed: SCENE_SEED };
     let set = build_scenes(&source, &eval, &|_| {}).expect("synthetic scenes");
-    let params = HandParams::TwoFinger(config.two_finger);
+    let params = config.two_finger;
     // A closed pipe (`| head`) ends the table quietly.
     let mut out = std::io::stdout().lock();
-    let header = "scene,rank,ok,reason,score,proximity,height,linearity,exposure,centrality,object_width,opening,convex_height,z_top,z_tip,tip_below_top_widths";
+    let header = "scene,rank,ok,reason,score,proximity,height,linearity,exposure,centrality,object_width,opening,convex_height,z_top,z_tip,tip_below_top_widths,support";
     if writeln!(out, "{header}").is_err() {
         return;
     }
     for scene in &set.scenes {
-        let grasps = params.detect(&scene.depth, &scene.intrinsics, scene.workspace.as_ref()).expect("detect");
-        for (rank, candidate) in grasps.iter().take(top_k).enumerate() {
-            let Some(verdict) = judge_candidate(scene, candidate, &eval.judge).expect("judge") else { continue };
-            let Candidate::TwoFinger(g) = candidate else { continue };
+        let found =
+            two_finger::detect(&scene.depth, &scene.intrinsics, scene.workspace.as_ref(), &params).expect("detect");
+        for (rank, (g, support)) in found.grasps.iter().zip(&found.support).take(top_k).enumerate() {
+            let candidate = Candidate::TwoFinger(g.clone());
+            let Some(verdict) = judge_candidate(scene, &candidate, &eval.judge).expect("judge") else { continue };
             let p = &g.score_parts;
             let reason = verdict.reason.map_or_else(|| "ok".to_string(), |r| r.to_string());
             let line = writeln!(
                 out,
-                "{},{rank},{},{reason},{:.4},{:.3},{:.3},{:.3},{:.3},{:.3},{:.4},{:.4},{:.4},{:.4},{:.4},{:.3}",
+                "{},{rank},{},{reason},{:.4},{:.3},{:.3},{:.3},{:.3},{:.3},{:.4},{:.4},{:.4},{:.4},{:.4},{:.3},{support}",
                 scene.name,
                 u8::from(verdict.success),
                 g.score,
