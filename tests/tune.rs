@@ -123,6 +123,16 @@ fn exported_config_loads_in_detect_and_eval_and_reproduces_its_test_score() {
     let col = |name: &str| row[headers.iter().position(|h| h == name).unwrap()].parse::<f64>().unwrap();
     let tuned_test = col("tuned_test");
     let tune_scenes = col("tune_scenes") as usize;
+    // The paired counts account for the whole test-score difference (binary top-1 per scene), and
+    // the reported p-value is the sign test's on them.
+    let (better, worse) = (col("test_scenes_better"), col("test_scenes_worse"));
+    let n_test = col("test_scenes");
+    assert!(((tuned_test - col("default_test")) * n_test - (better - worse)).abs() < 1e-9);
+    let p = grasptune_tuner::sign_test_p_value(better as usize, worse as usize);
+    assert!((col("test_sign_p") - p).abs() < 1e-12);
+    if &row[headers.iter().position(|h| h == "exported_default").unwrap()] == "true" {
+        assert_eq!((better, worse), (0.0, 0.0));
+    }
 
     // Re-evaluate the exported config on all scenes; its mean over the test scenes is the reported one.
     let source = SceneSource::Synthetic { kind: "hinge".parse().unwrap(), scenes: 8, objects: Some(6), seed: 0 };

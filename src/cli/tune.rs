@@ -178,10 +178,13 @@ fn print_summary(s: &TuneSummary, out: &std::path::Path) {
     let pct = |x: f64| format!("{:.1} %", 100.0 * x);
     let what = if s.object.is_empty() { s.hand.clone() } else { format!("{} ({})", s.object, s.hand) };
     println!(
-        "{what}: test scenes ({}) default {} -> tuned {}; tuning scenes ({}) {} -> {}; {} trials ({} pruned), {} scene evaluations ({} without racing){}",
+        "{what}: test scenes ({}) default {} -> tuned {} (+{} / -{} scenes, sign test p = {:.2}); tuning scenes ({}) {} -> {}; {} trials ({} pruned), {} scene evaluations ({} without racing){}",
         s.test_scenes,
         pct(s.default_test),
         pct(s.tuned_test),
+        s.test_scenes_better,
+        s.test_scenes_worse,
+        s.test_sign_p,
         s.tune_scenes,
         pct(s.default_tune),
         pct(s.tuned_tune),

@@ -6,13 +6,14 @@
 //! is made on scenes it was not tuned on), and *test* scenes used only to report. Every report gives
 //! the default's and the tuned config's scores on the tuning and the test scenes.
 
+use std::collections::HashMap;
 use std::ops::ControlFlow;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, Ordering};
 
 use grasptune_tuner::{
-    param_importance, sampler_by_name, split_scenes, Budget, CsvObserver, Direction, FinishedTrial, Observer, Params,
-    RacingConfig, SceneObjective, Study, StudyView, TrialState, TunerError,
+    param_importance, sampler_by_name, sign_test_p_value, split_scenes, Budget, CsvObserver, Direction, FinishedTrial,
+    Observer, Params, RacingConfig, SceneObjective, Study, StudyView, TrialState, TunerError,
 };
 use serde::Serialize;
 
@@ -21,7 +22,7 @@ use super::space::{apply, as_tuner_params, search_space};
 use crate::config::Config;
 use crate::error::{Error, Result};
 use crate::fsutil::write_atomic;
-use crate::objective::{evaluate, evaluate_scene, EvalOptions, EvalScene, HandParams, Metrics, Objective};
+use crate::objective::{evaluate, evaluate_scene, EvalOptions, EvalScene, HandParams, Metrics, Objective, SceneResult};
 use crate::params::Tunable;
 use crate::report::plots::{best_so_far_plot, importance_plot};
 use crate::sim::{Hand, ObjectKind};
@@ -105,6 +106,15 @@ pub struct TuneSummary {
     pub scene_evals: u64,
     /// Scene evaluations the same trials would have cost without racing.
     pub scene_evals_unraced: u64,
+    /// Test scenes on which the tuned config scored higher than the default (top-1: it succeeded,
+    /// the default failed), and lower. Equal when the default is exported.
+    pub test_scenes_better: usize,
+    /// Test scenes on which the tuned config scored lower than the default.
+    pub test_scenes_worse: usize,
+    /// Two-sided exact sign test of those two counts
+    /// ([`sign_test_p_value`](grasptune_tuner::sign_test_p_value)): small = the test-scene difference
+    /// is more than the scenes' luck. 1 when they are equal.
+    pub test_sign_p: f64,
     /// Whether the exported config is the default (no tuned config beat it both on the selection scenes
     /// and over the tuning and selection scenes together).
     pub exported_default: bool,
@@ -312,6 +322,24 @@ fn choose_export(default: ExportScores, candidates: &[ExportScores], n_tune: usi
     best.1
 }
 
+/// Scenes (matched by name, counted by both) on which `tuned` scored higher than `default`, and
+/// lower.
+fn paired_counts(default: &[SceneResult], tuned: &[SceneResult]) -> (usize, usize) {
+    let mut by_name: HashMap<&str, f64> = HashMap::new();
+    for r in default.iter().filter(|r| r.counted) {
+        by_name.insert(&r.name, r.score);
+    }
+    let (mut better, mut worse) = (0, 0);
+    for r in tuned.iter().filter(|r| r.counted) {
+        match by_name.get(r.name.as_str()) {
+            Some(&d) if r.score > d => better += 1,
+            Some(&d) if r.score < d => worse += 1,
+            _ => {}
+        }
+    }
+    (better, worse)
+}
+
 /// Three seeded, disjoint index sets: tune, selection, test.
 fn split3(n: usize, fraction: f64, seed: u64) -> Result<(Vec<usize>, Vec<usize>, Vec<usize>)> {
     if n < 6 {
@@ -428,6 +456,7 @@ fn run_hand<P: HandOps>(
         (clearing(&base)?, clearing(&tuned)?)
     };
 
+    let (better, worse) = paired_counts(&d_test.per_scene, &t_test.per_scene);
     let pruned = study.trials().iter().filter(|t| t.state() == TrialState::Pruned).count();
     let object = set.kind.map(ObjectKind::name).unwrap_or("").to_string();
     let config_path = opts.out.join("config.toml");
@@ -451,6 +480,9 @@ fn run_hand<P: HandOps>(
         pruned,
         scene_evals: study.scene_evals(),
         scene_evals_unraced: (study.trials().len() * tune_idx.len()) as u64,
+        test_scenes_better: better,
+        test_scenes_worse: worse,
+        test_sign_p: sign_test_p_value(better, worse),
         exported_default,
         config: config_path.display().to_string(),
     };

@@ -44,7 +44,7 @@ pub use error::{Result, TunerError};
 pub use importance::param_importance;
 pub use journal::{read_journal, JournalContents, JournalHeader};
 pub use observer::{write_trials_csv, CsvObserver, Observer, ProgressObserver, StudyView};
-pub use racing::{paired_worse_p_value, Budget, PairedTest, Racer, RacingConfig, SceneObjective};
+pub use racing::{paired_worse_p_value, sign_test_p_value, Budget, PairedTest, Racer, RacingConfig, SceneObjective};
 pub use sampler::{
     sampler_by_name, CmaEsSampler, DefaultSampler, GpSampler, NelderMeadSampler, Observation, PsoSampler,
     RandomSampler, SampleContext, Sampler, SobolSampler, TpeSampler, SAMPLER_NAMES,

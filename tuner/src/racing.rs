@@ -14,7 +14,7 @@ use rayon::prelude::*;
 
 use crate::error::{Result, TunerError};
 use crate::space::Params;
-use crate::stats::{norm_cdf, ranks, student_t_sf};
+use crate::stats::{inc_beta, norm_cdf, ranks, student_t_sf};
 use crate::study::{Direction, Study};
 use crate::trial::{Trial, TrialOutcome};
 
@@ -123,6 +123,21 @@ impl Budget {
         self.max_scene_evals = Some(n);
         self
     }
+}
+
+/// Two-sided exact sign test (McNemar's exact test for paired binary outcomes): the p-value of
+/// `better` scenes won and `worse` scenes lost (ties dropped) if either config were as likely to win
+/// a scene as the other, `min(1, 2 P(X <= min(better, worse)))` with `X ~ Binomial(better + worse,
+/// 1/2)`. 1 when nothing differs. Used to say whether a tuned config's test-scene gain or loss over
+/// the default is more than the scenes' luck.
+pub fn sign_test_p_value(better: usize, worse: usize) -> f64 {
+    let n = better + worse;
+    let k = better.min(worse);
+    if n == 0 || 2 * k == n {
+        return 1.0;
+    }
+    // P(X <= k) for X ~ Bin(n, 1/2) is the regularised incomplete beta I_{1/2}(n - k, k + 1).
+    (2.0 * inc_beta((n - k) as f64, (k + 1) as f64, 0.5)).min(1.0)
 }
 
 /// One-sided p-value of "candidate losses are larger than incumbent losses" over paired

@@ -148,3 +148,42 @@ fn scene_split_is_seeded_disjoint_and_stratified() {
     assert!(split_scenes::<&str>(60, 1.5, None, 0).is_err());
     assert!(split_scenes(3, 0.5, Some(&["a"]), 0).is_err());
 }
+
+/// Reference: the binomial tail summed with exact integer binomial coefficients.
+fn sign_test_by_counting(better: usize, worse: usize) -> f64 {
+    let n = better + worse;
+    if n == 0 {
+        return 1.0;
+    }
+    let k = better.min(worse);
+    let mut c: u128 = 1; // C(n, 0)
+    let mut tail: u128 = 0;
+    for i in 0..=k {
+        tail += c;
+        c = c * (n - i) as u128 / (i + 1) as u128;
+    }
+    (2.0 * tail as f64 / 2f64.powi(n as i32)).min(1.0)
+}
+
+#[test]
+fn sign_test_matches_closed_form_cases() {
+    use grasptune_tuner::sign_test_p_value;
+    assert_eq!(sign_test_p_value(0, 0), 1.0);
+    assert_eq!(sign_test_p_value(3, 3), 1.0);
+    // 5 of 5 one way: 2 / 32.
+    assert!((sign_test_p_value(5, 0) - 0.0625).abs() < 1e-12);
+    assert!((sign_test_p_value(0, 5) - 0.0625).abs() < 1e-12);
+    // 1 against 9: 2 (1 + 10) / 1024.
+    assert!((sign_test_p_value(1, 9) - 22.0 / 1024.0).abs() < 1e-12);
+    // One scene lost of one differing: no evidence at all.
+    assert!((sign_test_p_value(0, 1) - 1.0).abs() < 1e-12);
+}
+
+proptest::proptest! {
+    #[test]
+    fn sign_test_matches_counting(better in 0usize..60, worse in 0usize..60) {
+        let fast = grasptune_tuner::sign_test_p_value(better, worse);
+        let slow = sign_test_by_counting(better, worse);
+        proptest::prop_assert!((fast - slow).abs() < 1e-9 * slow.max(1e-300) + 1e-12, "{} vs {}", fast, slow);
+    }
+}
