@@ -25,12 +25,12 @@
 use std::path::Path;
 
 use grasptune::config::Config;
-use grasptune::objective::{evaluate, evaluate_scene, EvalOptions, EvalScene, HandParams};
+use grasptune::objective::{evaluate, EvalOptions, EvalScene, HandParams};
 use grasptune::params::Tunable;
 use grasptune::sim::{Hand, ObjectKind};
 use grasptune::suction::SuctionParams;
 use grasptune::tuning::space::{apply, as_tuner_params, current, search_space};
-use grasptune::tuning::{build_scenes, SceneSource};
+use grasptune::tuning::{build_scenes, trial_scene_score, SceneSource};
 use grasptune::two_finger::TwoFingerParams;
 use grasptune_tuner::{sampler_by_name, Budget, Direction, Params, RacingConfig, SceneObjective, Study, TrialState};
 
@@ -52,15 +52,7 @@ impl<P: Tunable + Clone + Send + Sync> SceneObjective for Mixed<P> {
 
     fn evaluate_scene(&self, params: &Params, scene: usize) -> f64 {
         let (base, s) = &self.scenes[scene];
-        let Ok(p) = apply(base, params) else { return 0.0 };
-        let hp = (self.wrap)(p);
-        if hp.validate().is_err() {
-            return 0.0;
-        }
-        match evaluate_scene(s, &hp, &self.eval) {
-            Ok(r) if r.counted => r.score,
-            _ => 0.0,
-        }
+        apply(base, params).map_or(0.0, |p| trial_scene_score(&(self.wrap)(p), s, &self.eval, None))
     }
 }
 
@@ -77,7 +69,7 @@ fn search<P: Tunable + Clone + Send + Sync + 'static>(
     per_type: usize,
 ) {
     let kinds: Vec<ObjectKind> = ObjectKind::ALL.into_iter().filter(|k| k.hand() == hand).collect();
-    let eval = EvalOptions { episode: Default::default(), ..EvalOptions::default() };
+    let eval = EvalOptions::default();
     let per_kind: Vec<Vec<EvalScene>> = kinds.iter().map(|&k| scenes_of(k, per_type, TUNE_SEED, &eval)).collect();
     // Round robin: scene i of every type, then scene i + 1, so each racing block mixes the types.
     let mut scenes = Vec::new();

@@ -8,5 +8,5 @@ pub mod run;
 pub mod scenes;
 pub mod space;
 
-pub use run::{run_tune, write_summary_csv, ProgressFn, TuneOptions, TuneProgress, TuneSummary};
+pub use run::{run_tune, trial_scene_score, write_summary_csv, ProgressFn, TuneOptions, TuneProgress, TuneSummary};
 pub use scenes::{build_scenes, SceneSet, SceneSource};

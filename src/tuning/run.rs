@@ -223,24 +223,29 @@ impl<P: HandOps> SceneObjective for ScenesObjective<'_, P> {
     }
 
     fn evaluate_scene(&self, params: &Params, scene: usize) -> f64 {
-        // A sampled combination that breaks a relation between parameters (say min_opening above
-        // max_opening) is a config that cannot run: it scores 0 like a failed grasp.
-        let Ok(p) = apply(&self.base, params) else { return 0.0 };
-        let hp = p.wrap();
-        if hp.validate().is_err() {
-            return 0.0;
-        }
-        match evaluate_scene(&self.scenes[scene], &hp, self.eval) {
-            Ok(r) if r.counted => {
-                let slow = self.max_ms.is_some_and(|max| r.detect_ms.iter().any(|&ms| ms > max));
-                if slow {
-                    0.0
-                } else {
-                    r.score
-                }
+        apply(&self.base, params)
+            .map_or(0.0, |p| trial_scene_score(&p.wrap(), &self.scenes[scene], self.eval, self.max_ms))
+    }
+}
+
+/// One scene's score for a trial's parameters, as the tuner races on it. A sampled combination that
+/// breaks a relation between parameters (say min_opening above max_opening) is a config that cannot
+/// run: it scores 0 like a failed grasp, as does a scene that cannot be scored or (with `max_ms`) a
+/// detection slower than `max_ms` milliseconds per frame.
+pub fn trial_scene_score(params: &HandParams, scene: &EvalScene, eval: &EvalOptions, max_ms: Option<f64>) -> f64 {
+    if params.validate().is_err() {
+        return 0.0;
+    }
+    match evaluate_scene(scene, params, eval) {
+        Ok(r) if r.counted => {
+            let slow = max_ms.is_some_and(|max| r.detect_ms.iter().any(|&ms| ms > max));
+            if slow {
+                0.0
+            } else {
+                r.score
             }
-            _ => 0.0,
         }
+        _ => 0.0,
     }
 }
 
