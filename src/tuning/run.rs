@@ -6,7 +6,6 @@
 //! is made on scenes it was not tuned on), and *test* scenes used only to report. Every report gives
 //! the default's and the tuned config's scores on the tuning and the test scenes.
 
-use std::collections::HashMap;
 use std::ops::ControlFlow;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -107,9 +106,10 @@ pub struct TuneSummary {
     /// Scene evaluations the same trials would have cost without racing.
     pub scene_evals_unraced: u64,
     /// Test scenes on which the tuned config scored higher than the default (top-1: it succeeded,
-    /// the default failed), and lower. Equal when the default is exported.
+    /// the default failed). 0 when the default is exported.
     pub test_scenes_better: usize,
-    /// Test scenes on which the tuned config scored lower than the default.
+    /// Test scenes on which the tuned config scored lower than the default. 0 when the default is
+    /// exported.
     pub test_scenes_worse: usize,
     /// Two-sided exact sign test of those two counts
     /// ([`sign_test_p_value`](grasptune_tuner::sign_test_p_value)): small = the test-scene difference
@@ -327,22 +327,14 @@ fn choose_export(default: ExportScores, candidates: &[ExportScores], n_tune: usi
     best.1
 }
 
-/// Scenes (matched by name, counted by both) on which `tuned` scored higher than `default`, and
-/// lower.
+/// Scenes (counted by both) on which `tuned` scored higher than `default`, and lower: the two are
+/// [`evaluate`]'s per-scene results on the same scenes, which come in scene order.
 fn paired_counts(default: &[SceneResult], tuned: &[SceneResult]) -> (usize, usize) {
-    let mut by_name: HashMap<&str, f64> = HashMap::new();
-    for r in default.iter().filter(|r| r.counted) {
-        by_name.insert(&r.name, r.score);
-    }
-    let (mut better, mut worse) = (0, 0);
-    for r in tuned.iter().filter(|r| r.counted) {
-        match by_name.get(r.name.as_str()) {
-            Some(&d) if r.score > d => better += 1,
-            Some(&d) if r.score < d => worse += 1,
-            _ => {}
-        }
-    }
-    (better, worse)
+    let pairs = default.iter().zip(tuned).filter(|(d, t)| d.counted && t.counted);
+    pairs.fold((0, 0), |(better, worse), (d, t)| {
+        debug_assert_eq!(d.name, t.name, "per-scene results out of step");
+        (better + usize::from(t.score > d.score), worse + usize::from(t.score < d.score))
+    })
 }
 
 /// Three seeded, disjoint index sets: tune, selection, test.
