@@ -23,8 +23,28 @@ pub fn write(scenes: &[EvalScene], params: &HandParams, options: &EvalOptions, d
 }
 
 fn overlay(scene: &EvalScene, params: &HandParams, options: &EvalOptions) -> Result<image::RgbImage> {
+    let (mut img, labels) = labelled_candidates(scene, params, options)?;
+    for (u, v, text) in &labels {
+        annotate(&mut img, *u, *v, text);
+    }
+    if labels.is_empty() {
+        annotate(&mut img, 4.0, 4.0, "no grasp");
+    }
+    Ok(img)
+}
+
+/// The top [`RANKS`] candidates of `params` on `scene` drawn on its depth, and for each its pixel and
+/// the judge's verdict: `ok`, the failure reason, or `unknown` (no truth to judge against).
+fn labelled_candidates(
+    scene: &EvalScene,
+    params: &HandParams,
+    options: &EvalOptions,
+) -> Result<(image::RgbImage, Vec<(f64, f64, String)>)> {
+    // The judge simulates the hand the config plans for (a soap bottle's 30 mm cup), as `evaluate`
+    // does: judged with the default cup, the overlays' verdicts disagreed with the eval report.
+    let judge = options.for_hand(params).judge;
     let (depth, k, objects) = (&scene.depth, &scene.intrinsics, scene.workspace.as_ref());
-    let (mut img, candidates) = match params {
+    let (img, candidates) = match params {
         HandParams::TwoFinger(p) => {
             let mut grasps = two_finger::detect(depth, k, objects, p)?.grasps;
             grasps.truncate(RANKS);
@@ -39,20 +59,49 @@ fn overlay(scene: &EvalScene, params: &HandParams, options: &EvalOptions) -> Res
             (img, grasps.into_iter().map(Candidate::Suction).collect())
         }
     };
-    for c in &candidates {
-        let (u, v) = match c {
-            Candidate::TwoFinger(g) => (g.u, g.v),
-            Candidate::Suction(g) => (g.u, g.v),
-        };
-        let text = match judge_candidate(scene, c, &options.judge)? {
-            Some(v) if v.success => "ok".to_string(),
-            Some(v) => v.reason.map_or("failed", |r| r.name()).to_string(),
-            None => "unknown".to_string(),
-        };
-        annotate(&mut img, u, v, &text);
+    let labels = candidates
+        .iter()
+        .map(|c| {
+            let (u, v) = match c {
+                Candidate::TwoFinger(g) => (g.u, g.v),
+                Candidate::Suction(g) => (g.u, g.v),
+            };
+            let text = match judge_candidate(scene, c, &judge)? {
+                Some(v) if v.success => "ok".to_string(),
+                Some(v) => v.reason.map_or("failed", |r| r.name()).to_string(),
+                None => "unknown".to_string(),
+            };
+            Ok((u, v, text))
+        })
+        .collect::<Result<Vec<_>>>()?;
+    Ok((img, labels))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use grasptune::config::Config;
+    use grasptune::objective::evaluate;
+    use grasptune::sim::ObjectKind;
+    use grasptune::tuning::{build_scenes, SceneSource};
+
+    /// The overlay's rank-1 label is the verdict `eval` counts for the scene. Soap bottles are picked
+    /// with their own 30 mm cup; judged with the default 20 mm cup, rank-1 bottles "dropped" in the
+    /// overlays that the eval report counted as pinned or successful.
+    #[test]
+    fn rank_one_label_is_the_verdict_eval_counts() {
+        let kind = ObjectKind::SoapBottle;
+        let source = SceneSource::Synthetic { kind, scenes: 6, objects: None, seed: 100 };
+        let options = EvalOptions::default();
+        let set = build_scenes(&source, &options, &|_| ()).unwrap();
+        let params = HandParams::Suction(Config::load_for(None, Some(kind)).unwrap().suction);
+        let metrics = evaluate(&set.scenes, &params, &options, false).unwrap();
+        for (scene, result) in set.scenes.iter().zip(&metrics.per_scene) {
+            let (_, labels) = labelled_candidates(scene, &params, &options).unwrap();
+            let v = &result.verdicts[0];
+            let counted = if v.success { "ok" } else { v.reason.map_or("failed", |r| r.name()) };
+            let label = labels.first().map_or("no_grasp", |l| l.2.as_str());
+            assert_eq!(label, counted, "scene {}", scene.name);
+        }
     }
-    if candidates.is_empty() {
-        annotate(&mut img, 4.0, 4.0, "no grasp");
-    }
-    Ok(img)
 }
