@@ -33,13 +33,16 @@ fn overlay(scene: &EvalScene, params: &HandParams, options: &EvalOptions) -> Res
     Ok(img)
 }
 
+/// A verdict written beside a grasp: the grasp's input pixel (u, v) and the text.
+type Label = (f64, f64, String);
+
 /// The top [`RANKS`] candidates of `params` on `scene` drawn on its depth, and for each its pixel and
 /// the judge's verdict: `ok`, the failure reason, or `unknown` (no truth to judge against).
 fn labelled_candidates(
     scene: &EvalScene,
     params: &HandParams,
     options: &EvalOptions,
-) -> Result<(image::RgbImage, Vec<(f64, f64, String)>)> {
+) -> Result<(image::RgbImage, Vec<Label>)> {
     // The judge simulates the hand the config plans for (a soap bottle's 30 mm cup), as `evaluate`
     // does: judged with the default cup, the overlays' verdicts disagreed with the eval report.
     let judge = options.for_hand(params).judge;

@@ -21,6 +21,7 @@ mod reason;
 mod suction;
 mod two_finger;
 
+use parry3d::bounding_volume::BoundingVolume;
 use parry3d::math::Vector;
 use parry3d::query::contact;
 use serde::{Deserialize, Serialize};
@@ -210,12 +211,12 @@ const UP: Vector = Vector::Z;
 pub(crate) struct Load {
     /// The neighbour's index in the scene.
     pub body: usize,
-    /// Its whole weight (N): an upper bound, since part of it may rest on other bodies.
+    /// The share of its weight the lifted object carries (N): see [`resting_loads`].
     pub weight: f32,
-    /// Where its weight acts (world frame): the point of the lifted object's footprint (its
-    /// bounding box seen from above) nearest below the neighbour's centre of mass. A neighbour
-    /// carried whole presses right under its centre of mass; one that rests partly elsewhere
-    /// presses within the lifted object's extent, not beyond it.
+    /// Where that weight acts (world frame): where the neighbour touches the lifted object when it
+    /// also rests on something else; the point of the lifted object's footprint (its bounding box seen
+    /// from above) nearest below the neighbour's centre of mass when it rests on the lifted object
+    /// alone (carried whole, it presses right under its centre of mass).
     pub point: Vector,
 }
 
@@ -223,19 +224,34 @@ pub(crate) struct Load {
 /// (touches it with a contact normal within `pinned_normal_deg` of vertical, on its upper side),
 /// and the first one in the way of lifting it straight up by `lift_height`. Neighbours touching it
 /// from the side do not load it: they are left behind.
+///
+/// A neighbour that rests on nothing else is carried whole. One that also rests on other bodies
+/// (the floor, a wall's foot, other objects: contacts within the same cone, on its lower side)
+/// pivots about them as the object rises, like a plank with one end lifted: the object carries the
+/// share `s = ((g - o) . (t - o)) / |t - o|^2` of its weight, clamped to [0, 1], where `t` is where it
+/// touches the object, `o` the mean of its other supports and `g` its centre of mass, all seen from
+/// above (the lever rule of a beam on two supports; supports that are not in one line are reduced to
+/// their mean). A plank with its centre halfway between a lifted box and the floor loads the box
+/// with half its weight; one whose centre lies over the floor, with none.
 pub(crate) fn resting_loads(q: &SceneQuery, index: usize, p: &JudgeParams) -> Vec<Load> {
     let target = q.body(index);
     let touch = (p.position_tolerance as f32).max(1e-4) * 2.0;
     let cos_limit = (p.pinned_normal_deg as f32).to_radians().cos();
     let footprint = *q.aabb(index);
-    let load = |j: usize| {
+    let load = |j: usize, at: Vector| {
         let (mass, com) = query::mass_and_com(q.body(j), p.default_density as f32);
-        let point = Vector::new(
-            com.x.clamp(footprint.mins.x, footprint.maxs.x),
-            com.y.clamp(footprint.mins.y, footprint.maxs.y),
-            com.z,
-        );
-        Load { body: j, weight: mass * p.gravity as f32, point }
+        let weight = mass * p.gravity as f32;
+        let supports = other_supports(q, j, target.id, touch, cos_limit);
+        if supports.is_empty() {
+            let point = Vector::new(
+                com.x.clamp(footprint.mins.x, footprint.maxs.x),
+                com.y.clamp(footprint.mins.y, footprint.maxs.y),
+                com.z,
+            );
+            return Load { body: j, weight, point };
+        }
+        let o = supports.iter().fold(Vector::ZERO, |acc, &s| acc + s) / supports.len() as f32;
+        Load { body: j, weight: weight * lever_share(com, at, o), point: at }
     };
     let mut side_neighbours = Vec::new();
     let mut loads: Vec<Load> = Vec::new();
@@ -247,7 +263,7 @@ pub(crate) fn resting_loads(q: &SceneQuery, index: usize, p: &JudgeParams) -> Ve
             Ok(Some(c)) => {
                 // normal1 points from the target toward the neighbour (world frame).
                 if c.normal1.dot(UP) >= cos_limit {
-                    loads.push(load(j));
+                    loads.push(load(j, c.point1));
                 } else {
                     side_neighbours.push(j);
                 }
@@ -269,12 +285,110 @@ pub(crate) fn resting_loads(q: &SceneQuery, index: usize, p: &JudgeParams) -> Ve
             || side_neighbours.contains(&j)
             || loads.iter().any(|l| l.body == j)
     });
-    loads.extend(blocker.map(|h| load(h.index)));
+    loads.extend(blocker.map(|h| load(h.index, h.point)));
     loads
+}
+
+/// Where body `j` rests on bodies other than those of the object `lifted` (instance id) and its own:
+/// contact points (world frame) whose normal, from `j` toward the support, lies within the cone of
+/// cosine `cos_limit` around straight down.
+fn other_supports(q: &SceneQuery, j: usize, lifted: u32, touch: f32, cos_limit: f32) -> Vec<Vector> {
+    let body = q.body(j);
+    let reach = q.aabb(j).loosened(touch);
+    q.scene
+        .bodies
+        .iter()
+        .enumerate()
+        .filter(|&(k, other)| k != j && other.id != lifted && other.id != body.id)
+        .filter(|&(k, _)| reach.intersects(q.aabb(k)))
+        .filter_map(|(_, other)| {
+            match contact(&body.pose, body.shape.as_ref(), &other.pose, other.shape.as_ref(), touch) {
+                Ok(Some(c)) if -c.normal1.dot(UP) >= cos_limit => Some(c.point1),
+                _ => None,
+            }
+        })
+        .collect()
+}
+
+/// The lever rule: the share (0..=1) of a beam's weight, centre of mass `g`, carried at support `t`
+/// when its other support is at `o`, seen from above (z ignored). Supports at one spot: carried whole.
+fn lever_share(g: Vector, t: Vector, o: Vector) -> f32 {
+    let (d, r) = (Vector::new(t.x - o.x, t.y - o.y, 0.0), Vector::new(g.x - o.x, g.y - o.y, 0.0));
+    let len2 = d.length_squared();
+    if len2 < 1e-8 {
+        return 1.0;
+    }
+    (r.dot(d) / len2).clamp(0.0, 1.0)
 }
 
 /// Whether a body bends rather than levers when held at one point (see
 /// [`crate::sim::ObjectKind::is_flexible`]).
 pub(crate) fn is_flexible(body: &Body) -> bool {
     body.props.as_ref().is_some_and(|pr| pr.kind.is_flexible())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::sim::scene::Scene;
+    use parry3d::math::Pose;
+    use parry3d::shape::SharedShape;
+
+    #[test]
+    fn lever_share_is_the_beam_rule() {
+        let (t, o) = (Vector::new(-0.08, 0.0, 0.0), Vector::new(0.08, 0.0, 0.0));
+        assert!((lever_share(Vector::ZERO, t, o) - 0.5).abs() < 1e-6);
+        assert!(
+            (lever_share(Vector::new(0.04, 0.01, 0.3), t, o) - 0.25).abs() < 1e-6,
+            "z and the off-line part ignored"
+        );
+        assert_eq!(lever_share(t, t, o), 1.0);
+        assert_eq!(lever_share(Vector::new(0.2, 0.0, 0.0), t, o), 0.0, "centre of mass beyond the other support");
+        assert_eq!(lever_share(Vector::new(-0.2, 0.0, 0.0), t, o), 1.0, "beyond the lifted one: clamped");
+        assert_eq!(lever_share(Vector::ZERO, t, t), 1.0, "supports at one spot");
+    }
+
+    /// A 300 x 20 x 10 mm, 100 g plank lies on two 15 mm balls 160 mm apart (point contacts at their
+    /// tops): ball 1 is lifted, ball 2 (another object) stays. With the plank centred it carries half
+    /// the plank's weight at its top, with the plank shifted 40 mm toward ball 2 a quarter; with ball 2
+    /// gone (the plank on ball 1 alone) the whole weight, under the plank's centre of mass.
+    #[test]
+    fn a_plank_on_two_supports_loads_the_lifted_one_by_the_lever_rule() {
+        let r = 0.015;
+        let plank = |x: f32, other_support: bool| {
+            let mut s = Scene::new().with_floor().with(1, SharedShape::ball(r), Pose::translation(-0.08, 0.0, r)).with(
+                2,
+                SharedShape::cuboid(0.15, 0.01, 0.005),
+                Pose::translation(x, 0.0, 2.0 * r + 0.005),
+            );
+            if other_support {
+                s = s.with(3, SharedShape::ball(r), Pose::translation(0.08, 0.0, r));
+            }
+            for b in s.bodies.iter_mut().filter(|b| b.id == 2) {
+                b.props = Some(crate::sim::scene::ObjectProps {
+                    kind: crate::sim::ObjectKind::Potato,
+                    mass: 0.1,
+                    local_com: Vector::ZERO,
+                    friction: 0.5,
+                });
+            }
+            s
+        };
+        let p = JudgeParams::default();
+        let weight = 0.1 * p.gravity as f32;
+        for (x, share) in [(0.0, 0.5), (0.04, 0.25)] {
+            let s = plank(x, true);
+            let loads = resting_loads(&SceneQuery::new(&s), 1, &p);
+            assert_eq!(loads.len(), 1, "the plank only");
+            assert!((loads[0].weight - share * weight).abs() < 0.01 * weight, "x = {x}: {:?}", loads[0]);
+            let top = Vector::new(-0.08, 0.0, 2.0 * r);
+            assert!((loads[0].point - top).length() < 1e-3, "presses on the ball's top: {:?}", loads[0].point);
+        }
+        let s = plank(0.0, false);
+        let loads = resting_loads(&SceneQuery::new(&s), 1, &p);
+        assert_eq!(loads.len(), 1);
+        assert!((loads[0].weight - weight).abs() < 1e-6);
+        // Under the plank's centre (x = 0) clamped to the ball's footprint (x >= -0.095).
+        assert!((loads[0].point.x - (-0.08 + r)).abs() < 1e-4, "{:?}", loads[0].point);
+    }
 }

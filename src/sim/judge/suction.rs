@@ -18,7 +18,9 @@
 //!    gravity torque about the contact must satisfy `sf * (m g / F + tau / (F r / 2)) <= 1` (like
 //!    SuctionNet's wrench score). A flexible object (a flat cable) hangs from the cup: no torque.
 //! 7. `Pinned`: the objects resting on the contacted one (or in the way of its lift) come up with it:
-//!    step 6 must hold again with their whole weight added, pressing where they touch it. A cup lifts
+//!    step 6 must hold again with their weight added, pressing where they touch it (all of it for a
+//!    neighbour resting on nothing else; for one that also rests on the floor or on other objects,
+//!    the share the lever rule gives the lifted object, see `resting_loads`). A cup lifts
 //!    a 5 g ribbon with another lying on its end: the one on top slides off or comes along; a heavy
 //!    one holds it down. The two-finger judge applies the same rule. With `check_pinned` off, never.
 //!

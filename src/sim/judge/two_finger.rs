@@ -24,8 +24,9 @@
 //!    below the pads' torsional friction, `2 * (2/3) mu F r` for two uniform circular patches of
 //!    radius `r`: a long object gripped far from its centre of mass swings out. Flexible objects
 //!    (cables) hang from the grip instead and carry no torque.
-//! 5. `Pinned`: the neighbours resting on the object or in the way of its lift (their whole weight,
-//!    at the point where they press on it) come up with it, so steps 3 and 4 must hold again with
+//! 5. `Pinned`: the neighbours resting on the object or in the way of its lift (the share of their
+//!    weight the object carries by the lever rule when they also rest elsewhere, all of it when they
+//!    do not, at the point where they press on it) come up with it, so steps 3 and 4 must hold again with
 //!    their weight and torque added: a light potato on a banana's far end levers it out of the
 //!    fingers, the same potato over the grip rides along. This is the suction judge's rule with the
 //!    fingers' friction in place of the seal; a cable lying across another far from the grip bends
