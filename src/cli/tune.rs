@@ -192,7 +192,7 @@ fn print_summary(s: &TuneSummary, out: &std::path::Path) {
         s.pruned,
         s.scene_evals,
         s.scene_evals_unraced,
-        if s.exported_default { "; the default stayed best on the selection scenes and is exported" } else { "" }
+        if s.exported_default { "; no trial beat the default on the selection scenes and on fresh views of them: the default is exported" } else { "" }
     );
     println!("  config: {}  reports: {}", s.config, out.display());
 }

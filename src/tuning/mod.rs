@@ -9,4 +9,4 @@ pub mod scenes;
 pub mod space;
 
 pub use run::{run_tune, trial_scene_score, write_summary_csv, ProgressFn, TuneOptions, TuneProgress, TuneSummary};
-pub use scenes::{build_scenes, SceneSet, SceneSource};
+pub use scenes::{build_scenes, reobservations, SceneSet, SceneSource};

@@ -5,6 +5,13 @@
 //! which the best few trials and the default are compared to choose the exported config (so the choice
 //! is made on scenes it was not tuned on), and *test* scenes used only to report. Every report gives
 //! the default's and the tuned config's scores on the tuning and the test scenes.
+//!
+//! A candidate that beats the default on the selection scenes must confirm it on
+//! [`CONFIRMATION_OBSERVATIONS`] fresh observations of each selection pile (new sensor noise; the
+//! scene itself for a recorded frame without geometry), by a sign test over the piles: which of two
+//! near-equal grasps ranks first flips with the noise, so one frame per pile re-draws a quarter of
+//! the outcomes whenever the config changes, and a config merely lucky on those frames would be
+//! exported.
 
 use std::ops::ControlFlow;
 use std::path::{Path, PathBuf};
@@ -14,11 +21,13 @@ use grasptune_tuner::{
     param_importance, sampler_by_name, sign_test_p_value, split_scenes, Budget, CsvObserver, Direction, FinishedTrial,
     Observer, Params, RacingConfig, SceneObjective, Study, StudyView, TrialState, TunerError,
 };
+use rayon::prelude::*;
 use serde::Serialize;
 
-use super::scenes::{build_scenes, SceneSet, SceneSource};
+use super::scenes::{build_scenes, reobservations, SceneSet, SceneSource};
 use super::space::{apply, as_tuner_params, search_space};
 use crate::config::Config;
+use crate::dataset::scene_seed;
 use crate::error::{Error, Result};
 use crate::fsutil::write_atomic;
 use crate::objective::{evaluate, evaluate_scene, EvalOptions, EvalScene, HandParams, Metrics, Objective, SceneResult};
@@ -115,8 +124,9 @@ pub struct TuneSummary {
     /// ([`sign_test_p_value`](grasptune_tuner::sign_test_p_value)): small = the test-scene difference
     /// is more than the scenes' luck. 1 when they are equal.
     pub test_sign_p: f64,
-    /// Whether the exported config is the default (no tuned config beat it both on the selection scenes
-    /// and over the tuning and selection scenes together).
+    /// Whether the exported config is the default: no tuned config beat it on the selection scenes,
+    /// confirmed that on fresh observations of them (sign test) and beat it over the tuning and
+    /// selection scenes together.
     pub exported_default: bool,
     /// The exported config file.
     pub config: String,
@@ -298,33 +308,75 @@ fn validate(opts: &TuneOptions) -> Result<()> {
     opts.eval.validate()
 }
 
-/// A candidate's mean scores on the tuning and the selection scenes.
+/// Fresh observations of each selection pile on which a candidate confirms its lead.
+pub const CONFIRMATION_OBSERVATIONS: usize = 2;
+
+/// How many of the best complete trials are compared with the default on the selection piles.
+const EXPORT_CANDIDATES: usize = 5;
+
+/// The two-sided sign-test p-value over the selection piles' confirmation frames (piles won against
+/// piles lost) a candidate must reach to replace the default. On the demo's nine types with one frame per pile and a two-scene margin,
+/// one config that had won its selection scenes by three lost its test scenes 5 to 6: a changed
+/// config re-draws a quarter of the outcomes, and a few scenes' lead is that noise.
+const SELECTION_ALPHA: f64 = 0.1;
+
+/// A candidate's scores on the tuning and the selection scenes, and the selection piles on which it
+/// beat the default and lost to it on the confirmation frames (per-pile means over the pile's fresh
+/// observations).
 #[derive(Clone, Copy, Debug, PartialEq)]
 struct ExportScores {
     tune: f64,
     select: f64,
+    better: usize,
+    worse: usize,
 }
 
-/// How many selection scenes (of binary outcomes) a candidate must win by before it replaces the
-/// default. With 20 selection scenes a one-scene lead is noise: on the demo's nine types, four
-/// configs that led by one scene (or tied) lost 1-3 of 20 test scenes to the default.
-const SELECTION_MARGIN_SCENES: f64 = 2.0;
+/// What the exported config's provenance says about its selection.
+struct SelectionReport {
+    /// The default's mean score over the selection scenes.
+    default: f64,
+    /// The exported config's scores (the default's own when it is exported).
+    exported: ExportScores,
+}
 
 /// Which candidate to export instead of the default, if any: among those that beat the default on
-/// the selection scenes by [`SELECTION_MARGIN_SCENES`] scenes' worth, the best over tuning and
-/// selection scenes pooled (weighted by their scene counts), when it beats the default's pooled
-/// score. Ties keep the earlier candidate.
+/// the selection scenes and, on their confirmation frames, on more selection piles than they lose
+/// with a sign test over those piles at [`SELECTION_ALPHA`], the best over tuning and selection pooled (weighted by their scene
+/// counts), when it beats the default's pooled score. Ties keep the earlier candidate.
 fn choose_export(default: ExportScores, candidates: &[ExportScores], n_tune: usize, n_select: usize) -> Option<usize> {
     let (a, b) = (n_tune as f64, n_select as f64);
     let pooled = |s: &ExportScores| (s.tune * a + s.select * b) / (a + b).max(1.0);
-    let margin = SELECTION_MARGIN_SCENES / b.max(1.0) - 1e-9;
     let mut best = (pooled(&default), None);
     for (i, c) in candidates.iter().enumerate() {
-        if c.select >= default.select + margin && pooled(c) > best.0 {
+        let significant = c.better > c.worse && sign_test_p_value(c.better, c.worse) <= SELECTION_ALPHA;
+        if significant && c.select > default.select && pooled(c) > best.0 {
             best = (pooled(c), Some(i));
         }
     }
     best.1
+}
+
+/// Per-pile mean score over consecutive groups of frames (`piles[k]` frames for pile `k`), counting
+/// only the frames that were scored; `None` for a pile with none.
+fn pile_scores(frames: &[SceneResult], piles: &[usize]) -> Vec<Option<f64>> {
+    let mut rest = frames;
+    piles
+        .iter()
+        .map(|&n| {
+            let (pile, tail) = rest.split_at(n);
+            rest = tail;
+            let counted: Vec<f64> = pile.iter().filter(|r| r.counted).map(|r| r.score).collect();
+            (!counted.is_empty()).then(|| counted.iter().sum::<f64>() / counted.len() as f64)
+        })
+        .collect()
+}
+
+/// Piles (scored by both) on which `tuned` scored higher than `default`, and lower.
+fn paired_pile_counts(default: &[Option<f64>], tuned: &[Option<f64>]) -> (usize, usize) {
+    default.iter().zip(tuned).fold((0, 0), |(better, worse), pair| match pair {
+        (Some(d), Some(t)) => (better + usize::from(t > d), worse + usize::from(t < d)),
+        _ => (better, worse),
+    })
 }
 
 /// Scenes (counted by both) on which `tuned` scored higher than `default`, and lower: the two are
@@ -412,21 +464,50 @@ fn run_hand<P: HandOps>(
     let default_select = evaluate(&select, &base.clone().wrap(), &opts.eval, true)?.score;
     // The default's tuning-scene metrics are reported below as well: evaluated once.
     let d_tune = evaluate(&tune_scenes, &base.clone().wrap(), &opts.eval, true)?;
+    // Screening: the best few trials that beat the default on the selection scenes.
     let mut candidates = Vec::new();
-    for t in complete.iter().take(5) {
+    for t in complete.iter().take(EXPORT_CANDIDATES) {
         let p = apply(&base, &t.params)?;
         let hp = p.clone().wrap();
         if hp.validate().is_err() {
             continue;
         }
-        let s = evaluate(&select, &hp, &opts.eval, true)?.score;
-        candidates.push((ExportScores { tune: t.value().unwrap(), select: s }, t.id, p));
+        let select_score = evaluate(&select, &hp, &opts.eval, true)?.score;
+        if select_score > default_select {
+            candidates.push((
+                ExportScores { tune: t.value().unwrap(), select: select_score, better: 0, worse: 0 },
+                t.id,
+                p,
+            ));
+        }
     }
-    let default_scores = ExportScores { tune: d_tune.score, select: default_select };
+    // Confirmation on fresh observations of the selection piles, made only when a candidate survived.
+    if !candidates.is_empty() {
+        let frames: Vec<Vec<EvalScene>> = select
+            .par_iter()
+            .zip(&select_idx)
+            .map(|(scene, &i)| {
+                let fresh = reobservations(scene, CONFIRMATION_OBSERVATIONS, scene_seed(opts.seed, i, 3), &opts.eval);
+                if fresh.is_empty() {
+                    vec![scene.clone()]
+                } else {
+                    fresh
+                }
+            })
+            .collect();
+        let piles: Vec<usize> = frames.iter().map(Vec::len).collect();
+        let frames: Vec<EvalScene> = frames.into_iter().flatten().collect();
+        let d_piles = pile_scores(&evaluate(&frames, &base.clone().wrap(), &opts.eval, true)?.per_scene, &piles);
+        for (scores, _, p) in &mut candidates {
+            let m = evaluate(&frames, &p.clone().wrap(), &opts.eval, true)?;
+            (scores.better, scores.worse) = paired_pile_counts(&d_piles, &pile_scores(&m.per_scene, &piles));
+        }
+    }
+    let default_scores = ExportScores { tune: d_tune.score, select: default_select, better: 0, worse: 0 };
     let scores: Vec<ExportScores> = candidates.iter().map(|c| c.0).collect();
     let chosen = choose_export(default_scores, &scores, tune_idx.len(), select_idx.len());
-    // The exported config's score on the selection scenes (written to its provenance).
-    let selection_score = chosen.map_or(default_select, |i| scores[i].select);
+    // The exported config's selection scores (written to its provenance).
+    let selection = chosen.map_or(default_scores, |i| scores[i]);
     let (exported_default, tuned, tuned_id) = match chosen {
         Some(i) => {
             let (_, id, p) = candidates.swap_remove(i);
@@ -484,7 +565,8 @@ fn run_hand<P: HandOps>(
         config: config_path.display().to_string(),
     };
 
-    write_config(&config_path, tuned, opts, &summary, tuned_id, [default_select, selection_score])?;
+    let selection = SelectionReport { default: default_select, exported: selection };
+    write_config(&config_path, tuned, opts, &summary, tuned_id, &selection)?;
     write_summary_csv(&opts.out.join("summary.csv"), std::slice::from_ref(&summary))?;
     let values: Vec<f64> = study
         .trials()
@@ -514,7 +596,7 @@ fn write_config<P: HandOps>(
     opts: &TuneOptions,
     s: &TuneSummary,
     trial: Option<u64>,
-    [default_selection, selection_score]: [f64; 2],
+    selection: &SelectionReport,
 ) -> Result<()> {
     let mut prov = toml::Table::new();
     let mut put = |k: &str, v: toml::Value| {
@@ -538,8 +620,12 @@ fn write_config<P: HandOps>(
     );
     put("trial", trial.map(|t| t as i64).unwrap_or(-1).into());
     put("exported_default", s.exported_default.into());
-    put("selection_score", selection_score.into());
-    put("default_selection_score", default_selection.into());
+    put("confirmation_observations", (CONFIRMATION_OBSERVATIONS as i64).into());
+    put("selection_score", selection.exported.select.into());
+    put("default_selection_score", selection.default.into());
+    put("selection_piles_better", (selection.exported.better as i64).into());
+    put("selection_piles_worse", (selection.exported.worse as i64).into());
+    put("selection_sign_p", sign_test_p_value(selection.exported.better, selection.exported.worse).into());
     put("default_tune_score", s.default_tune.into());
     put("tuned_tune_score", s.tuned_tune.into());
     put("default_test_score", s.default_test.into());
@@ -569,26 +655,59 @@ pub fn write_summary_csv(path: &Path, rows: &[TuneSummary]) -> Result<()> {
 mod tests {
     use super::*;
 
-    fn s(tune: f64, select: f64) -> ExportScores {
-        ExportScores { tune, select }
+    fn s(tune: f64, select: f64, better: usize, worse: usize) -> ExportScores {
+        ExportScores { tune, select, better, worse }
     }
 
     #[test]
-    fn export_needs_the_selection_scenes_and_the_pooled_score_to_agree() {
-        let default = s(0.50, 0.50);
-        // Better on both, by two of the 8 selection scenes: exported.
-        assert_eq!(choose_export(default, &[s(0.70, 0.75)], 16, 8), Some(0));
-        // By one selection scene only: noise, the default stays.
-        assert_eq!(choose_export(default, &[s(0.90, 0.625)], 16, 8), None);
-        // A lucky streak on the selection scenes but worse over all 24 scenes: the default stays.
-        assert_eq!(choose_export(default, &[s(0.30, 0.875)], 16, 8), None);
-        // Great on its own tuning scenes but worse on the selection scenes: the default stays.
-        assert_eq!(choose_export(default, &[s(0.95, 0.375)], 16, 8), None);
+    fn export_needs_a_significant_selection_lead_and_the_pooled_score_to_agree() {
+        let default = s(0.50, 0.50, 0, 0);
+        // Better on both, winning 8 selection piles of 8 (sign test p = 0.008): exported.
+        assert_eq!(choose_export(default, &[s(0.70, 0.75, 8, 0)], 16, 8), Some(0));
+        // Winning 5 piles and losing 1 (p = 0.22): noise, the default stays.
+        assert_eq!(choose_export(default, &[s(0.90, 0.625, 5, 1)], 16, 8), None);
+        // A significant streak on the selection piles but worse over all 24 scenes: the default stays.
+        assert_eq!(choose_export(default, &[s(0.30, 0.875, 8, 0)], 16, 8), None);
+        // Great on its own tuning scenes but worse on the selection piles: the default stays.
+        assert_eq!(choose_export(default, &[s(0.95, 0.375, 0, 6)], 16, 8), None);
         // Equal everywhere: no reason to change.
-        assert_eq!(choose_export(default, &[s(0.50, 0.50)], 16, 8), None);
+        assert_eq!(choose_export(default, &[s(0.50, 0.50, 0, 0)], 16, 8), None);
         // Of two admissible candidates the better pooled one wins; ties keep the earlier.
-        assert_eq!(choose_export(default, &[s(0.60, 0.75), s(0.80, 0.875)], 16, 8), Some(1));
-        assert_eq!(choose_export(default, &[s(0.80, 0.75), s(0.80, 0.75)], 16, 8), Some(0));
+        assert_eq!(choose_export(default, &[s(0.60, 0.75, 7, 0), s(0.80, 0.875, 8, 0)], 16, 8), Some(1));
+        assert_eq!(choose_export(default, &[s(0.80, 0.75, 7, 0), s(0.80, 0.75, 7, 0)], 16, 8), Some(0));
         assert_eq!(choose_export(default, &[], 16, 8), None);
+    }
+
+    fn result(name: &str, score: f64, counted: bool) -> SceneResult {
+        SceneResult {
+            name: name.into(),
+            score,
+            counted,
+            tries: 1,
+            successes: score as usize,
+            grasps_found: 1,
+            no_grasp_frames: 0,
+            verdicts: Vec::new(),
+            detect_ms: Vec::new(),
+            episode: None,
+        }
+    }
+
+    #[test]
+    fn piles_average_their_counted_frames_and_pair_up() {
+        let frames = [
+            result("a", 1.0, true),
+            result("a~1", 0.0, true),
+            result("a~2", 1.0, true),
+            result("b", 1.0, false),
+            result("c", 0.0, false),
+            result("c~1", 0.0, true),
+        ];
+        let piles = pile_scores(&frames, &[3, 1, 2]);
+        assert_eq!(piles, vec![Some(2.0 / 3.0), None, Some(0.0)]);
+        let tuned = [Some(1.0), Some(1.0), Some(0.0)];
+        // Pile a: better; b: not scored by the default; c: tied.
+        assert_eq!(paired_pile_counts(&piles, &tuned), (1, 0));
+        assert_eq!(paired_pile_counts(&tuned, &piles), (0, 1));
     }
 }

@@ -103,3 +103,45 @@ pub fn build_scenes(
         }
     }
 }
+
+/// The [`scene_seed`] stream of re-observations (streams 0 and 1 seed a scene's pile and first frame).
+const REOBSERVATION_STREAM: u64 = 2;
+
+/// `n` fresh observations of `scene`'s pile: the same objects in the same places, seen through new
+/// sensor noise (the default sensor model, as [`build_scenes`] uses), observation `r` seeded by
+/// `scene_seed(seed, r, 2)` and named `<scene>~<r + 1>`. A scene without pile geometry (a recorded
+/// frame) cannot be seen again: none.
+pub fn reobservations(scene: &EvalScene, n: usize, seed: u64, options: &EvalOptions) -> Vec<EvalScene> {
+    let Some(pile) = &scene.pile else { return Vec::new() };
+    let sensor = SensorModel::default();
+    (0..n)
+        .map(|r| {
+            let frame = pile.observe(&sensor, scene_seed(seed, r, REOBSERVATION_STREAM));
+            EvalScene::from_sim(format!("{}~{}", scene.name, r + 1), pile, &frame, options)
+        })
+        .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn reobservations_see_the_same_pile_through_new_noise() {
+        let options = EvalOptions::default();
+        let source = SceneSource::Synthetic { kind: ObjectKind::SoapBottle, scenes: 1, objects: None, seed: 5 };
+        let scene = build_scenes(&source, &options, &|_| ()).unwrap().scenes.remove(0);
+        let fresh = reobservations(&scene, 2, 9, &options);
+        assert_eq!(fresh.iter().map(|s| s.name.as_str()).collect::<Vec<_>>(), ["0000~1", "0000~2"]);
+        let bits = |s: &EvalScene| s.depth.data().iter().map(|z| z.to_bits()).collect::<Vec<_>>();
+        for f in &fresh {
+            assert_eq!(f.instances, scene.instances, "same objects in the same places");
+            assert_ne!(bits(f), bits(&scene), "new sensor noise");
+        }
+        assert_ne!(bits(&fresh[0]), bits(&fresh[1]));
+        // Seeded: the same call gives the same frames.
+        assert_eq!(bits(&reobservations(&scene, 1, 9, &options)[0]), bits(&fresh[0]));
+        let recorded = EvalScene { pile: None, ..scene };
+        assert!(reobservations(&recorded, 2, 9, &options).is_empty(), "a recorded frame has no other view");
+    }
+}
