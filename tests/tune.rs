@@ -132,6 +132,14 @@ fn exported_config_loads_in_detect_and_eval_and_reproduces_its_test_score() {
     assert!((col("test_sign_p") - p).abs() < 1e-12);
     if &row[headers.iter().position(|h| h == "exported_default").unwrap()] == "true" {
         assert_eq!((better, worse), (0.0, 0.0));
+    } else {
+        // A tuned config is exported only when its selection lead held on fresh views of the piles.
+        let (won, lost) = (col("confirm_piles_better"), col("confirm_piles_worse"));
+        assert!(won > lost && col("confirm_sign_p") <= 0.1, "won {won}, lost {lost}");
+        assert!(col("screened") >= 1.0);
+    }
+    if col("screened") == 0.0 {
+        assert_eq!((col("confirm_piles_better"), col("confirm_piles_worse")), (0.0, 0.0));
     }
 
     // Re-evaluate the exported config on all scenes; its mean over the test scenes is the reported one.

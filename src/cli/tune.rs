@@ -174,6 +174,21 @@ pub fn run(args: TuneArgs) -> Result<()> {
     Ok(())
 }
 
+/// How the exported config was chosen, for the summary line.
+fn selection_note(s: &TuneSummary) -> String {
+    let piles = format!("+{} / -{} piles, p = {:.2}", s.confirm_piles_better, s.confirm_piles_worse, s.confirm_sign_p);
+    if !s.exported_default {
+        format!("; its lead held on fresh views of the selection piles ({piles})")
+    } else if s.screened == 0 {
+        "; no trial beat the default on the selection scenes: the default is exported".to_string()
+    } else {
+        format!(
+            "; {} trial(s) beat the default on the selection scenes, but not on fresh views of them (best: {piles}): the default is exported",
+            s.screened
+        )
+    }
+}
+
 fn print_summary(s: &TuneSummary, out: &std::path::Path) {
     let pct = |x: f64| format!("{:.1} %", 100.0 * x);
     let what = if s.object.is_empty() { s.hand.clone() } else { format!("{} ({})", s.object, s.hand) };
@@ -192,7 +207,7 @@ fn print_summary(s: &TuneSummary, out: &std::path::Path) {
         s.pruned,
         s.scene_evals,
         s.scene_evals_unraced,
-        if s.exported_default { "; no trial beat the default on the selection scenes and on fresh views of them: the default is exported" } else { "" }
+        selection_note(s)
     );
     println!("  config: {}  reports: {}", s.config, out.display());
 }

@@ -124,6 +124,17 @@ pub struct TuneSummary {
     /// ([`sign_test_p_value`](grasptune_tuner::sign_test_p_value)): small = the test-scene difference
     /// is more than the scenes' luck. 1 when they are equal.
     pub test_sign_p: f64,
+    /// Trials among the best few that beat the default on the selection scenes (and so were checked
+    /// on fresh observations of them).
+    pub screened: usize,
+    /// Selection piles on which the exported config (when the default is exported: the best
+    /// screened trial, if any) beat the default on the fresh observations.
+    pub confirm_piles_better: usize,
+    /// Selection piles on which it lost to the default there.
+    pub confirm_piles_worse: usize,
+    /// Two-sided exact sign test of those two counts; a trial is exported only at
+    /// `p <= 0.1` (and more piles won than lost).
+    pub confirm_sign_p: f64,
     /// Whether the exported config is the default: no tuned config beat it on the selection scenes,
     /// confirmed that on fresh observations of them (sign test) and beat it over the tuning and
     /// selection scenes together.
@@ -344,8 +355,7 @@ struct SelectionReport {
 /// with a sign test over those piles at [`SELECTION_ALPHA`], the best over tuning and selection pooled (weighted by their scene
 /// counts), when it beats the default's pooled score. Ties keep the earlier candidate.
 fn choose_export(default: ExportScores, candidates: &[ExportScores], n_tune: usize, n_select: usize) -> Option<usize> {
-    let (a, b) = (n_tune as f64, n_select as f64);
-    let pooled = |s: &ExportScores| (s.tune * a + s.select * b) / (a + b).max(1.0);
+    let pooled = |s: &ExportScores| pooled_score(s, n_tune, n_select);
     let mut best = (pooled(&default), None);
     for (i, c) in candidates.iter().enumerate() {
         let significant = c.better > c.worse && sign_test_p_value(c.better, c.worse) <= SELECTION_ALPHA;
@@ -354,6 +364,18 @@ fn choose_export(default: ExportScores, candidates: &[ExportScores], n_tune: usi
         }
     }
     best.1
+}
+
+/// The mean over the tuning and the selection scenes together.
+fn pooled_score(s: &ExportScores, n_tune: usize, n_select: usize) -> f64 {
+    let (a, b) = (n_tune as f64, n_select as f64);
+    (s.tune * a + s.select * b) / (a + b).max(1.0)
+}
+
+/// The candidate with the best pooled score (the earlier on ties), if any.
+fn best_pooled(candidates: &[ExportScores], n_tune: usize, n_select: usize) -> Option<usize> {
+    let pooled = |i: usize| pooled_score(&candidates[i], n_tune, n_select);
+    (0..candidates.len()).reduce(|best, i| if pooled(i) > pooled(best) { i } else { best })
 }
 
 /// Per-pile mean score over consecutive groups of frames (`piles[k]` frames for pile `k`), counting
@@ -508,6 +530,10 @@ fn run_hand<P: HandOps>(
     let chosen = choose_export(default_scores, &scores, tune_idx.len(), select_idx.len());
     // The exported config's selection scores (written to its provenance).
     let selection = chosen.map_or(default_scores, |i| scores[i]);
+    // What the confirmation said of the exported trial, or of the best screened one it refused.
+    let confirmed = chosen.or_else(|| best_pooled(&scores, tune_idx.len(), select_idx.len())).map(|i| scores[i]);
+    let (confirm_better, confirm_worse) = confirmed.map_or((0, 0), |c| (c.better, c.worse));
+    let screened = scores.len();
     let (exported_default, tuned, tuned_id) = match chosen {
         Some(i) => {
             let (_, id, p) = candidates.swap_remove(i);
@@ -561,6 +587,10 @@ fn run_hand<P: HandOps>(
         test_scenes_better: better,
         test_scenes_worse: worse,
         test_sign_p: sign_test_p_value(better, worse),
+        screened,
+        confirm_piles_better: confirm_better,
+        confirm_piles_worse: confirm_worse,
+        confirm_sign_p: sign_test_p_value(confirm_better, confirm_worse),
         exported_default,
         config: config_path.display().to_string(),
     };
