@@ -326,9 +326,11 @@ pub const CONFIRMATION_OBSERVATIONS: usize = 2;
 const EXPORT_CANDIDATES: usize = 5;
 
 /// The two-sided sign-test p-value over the selection piles' confirmation frames (piles won against
-/// piles lost) a candidate must reach to replace the default. On the demo's nine types with one frame per pile and a two-scene margin,
-/// one config that had won its selection scenes by three lost its test scenes 5 to 6: a changed
-/// config re-draws a quarter of the outcomes, and a few scenes' lead is that noise.
+/// piles lost) a candidate must reach to replace the default. With one frame per pile and a
+/// two-scene margin instead, one of the demo's nine types exported a config that had won its
+/// selection scenes by three and lost its test scenes 5 to 6: a changed config re-draws a quarter of
+/// the outcomes, and a few scenes' lead is that noise. The least that passes is 5 piles won and none
+/// lost (p = 0.0625).
 const SELECTION_ALPHA: f64 = 0.1;
 
 /// A candidate's scores on the tuning and the selection scenes, and the selection piles on which it
@@ -342,18 +344,11 @@ struct ExportScores {
     worse: usize,
 }
 
-/// What the exported config's provenance says about its selection.
-struct SelectionReport {
-    /// The default's mean score over the selection scenes.
-    default: f64,
-    /// The exported config's scores (the default's own when it is exported).
-    exported: ExportScores,
-}
-
 /// Which candidate to export instead of the default, if any: among those that beat the default on
 /// the selection scenes and, on their confirmation frames, on more selection piles than they lose
-/// with a sign test over those piles at [`SELECTION_ALPHA`], the best over tuning and selection pooled (weighted by their scene
-/// counts), when it beats the default's pooled score. Ties keep the earlier candidate.
+/// (sign test over those piles at [`SELECTION_ALPHA`]), the best over tuning and selection scenes
+/// pooled (weighted by their scene counts), when it beats the default's pooled score. Ties keep the
+/// earlier candidate.
 fn choose_export(default: ExportScores, candidates: &[ExportScores], n_tune: usize, n_select: usize) -> Option<usize> {
     let pooled = |s: &ExportScores| pooled_score(s, n_tune, n_select);
     let mut best = (pooled(&default), None);
@@ -528,8 +523,8 @@ fn run_hand<P: HandOps>(
     let default_scores = ExportScores { tune: d_tune.score, select: default_select, better: 0, worse: 0 };
     let scores: Vec<ExportScores> = candidates.iter().map(|c| c.0).collect();
     let chosen = choose_export(default_scores, &scores, tune_idx.len(), select_idx.len());
-    // The exported config's selection scores (written to its provenance).
-    let selection = chosen.map_or(default_scores, |i| scores[i]);
+    // The exported config's score on the selection scenes (written to its provenance).
+    let selection_score = chosen.map_or(default_select, |i| scores[i].select);
     // What the confirmation said of the exported trial, or of the best screened one it refused.
     let confirmed = chosen.or_else(|| best_pooled(&scores, tune_idx.len(), select_idx.len())).map(|i| scores[i]);
     let (confirm_better, confirm_worse) = confirmed.map_or((0, 0), |c| (c.better, c.worse));
@@ -595,8 +590,7 @@ fn run_hand<P: HandOps>(
         config: config_path.display().to_string(),
     };
 
-    let selection = SelectionReport { default: default_select, exported: selection };
-    write_config(&config_path, tuned, opts, &summary, tuned_id, &selection)?;
+    write_config(&config_path, tuned, opts, &summary, tuned_id, [default_select, selection_score])?;
     write_summary_csv(&opts.out.join("summary.csv"), std::slice::from_ref(&summary))?;
     let values: Vec<f64> = study
         .trials()
@@ -626,7 +620,7 @@ fn write_config<P: HandOps>(
     opts: &TuneOptions,
     s: &TuneSummary,
     trial: Option<u64>,
-    selection: &SelectionReport,
+    [default_selection, selection_score]: [f64; 2],
 ) -> Result<()> {
     let mut prov = toml::Table::new();
     let mut put = |k: &str, v: toml::Value| {
@@ -650,12 +644,14 @@ fn write_config<P: HandOps>(
     );
     put("trial", trial.map(|t| t as i64).unwrap_or(-1).into());
     put("exported_default", s.exported_default.into());
+    put("selection_score", selection_score.into());
+    put("default_selection_score", default_selection.into());
+    // As in summary.csv: of the exported trial, or (default exported) of the best screened one.
     put("confirmation_observations", (CONFIRMATION_OBSERVATIONS as i64).into());
-    put("selection_score", selection.exported.select.into());
-    put("default_selection_score", selection.default.into());
-    put("selection_piles_better", (selection.exported.better as i64).into());
-    put("selection_piles_worse", (selection.exported.worse as i64).into());
-    put("selection_sign_p", sign_test_p_value(selection.exported.better, selection.exported.worse).into());
+    put("screened", (s.screened as i64).into());
+    put("confirm_piles_better", (s.confirm_piles_better as i64).into());
+    put("confirm_piles_worse", (s.confirm_piles_worse as i64).into());
+    put("confirm_sign_p", s.confirm_sign_p.into());
     put("default_tune_score", s.default_tune.into());
     put("tuned_tune_score", s.tuned_tune.into());
     put("default_test_score", s.default_test.into());
