@@ -217,7 +217,18 @@ impl Pile {
 
     /// Renders the pile and passes the rendering through `sensor` (random draws from `seed`).
     pub fn observe(&self, sensor: &SensorModel, seed: u64) -> SimFrame {
+        self.sensed(render(&self.scene, &self.camera), sensor, seed)
+    }
+
+    /// One observation per seed, each exactly what [`Pile::observe`] gives for it; the pile is
+    /// rendered once (the rendering does not depend on the seed).
+    pub fn observations(&self, sensor: &SensorModel, seeds: &[u64]) -> Vec<SimFrame> {
         let truth = render(&self.scene, &self.camera);
+        seeds.iter().map(|&seed| self.sensed(truth.clone(), sensor, seed)).collect()
+    }
+
+    /// The frame `sensor` makes of the rendering `truth` with random draws from `seed`.
+    fn sensed(&self, truth: Rendering, sensor: &SensorModel, seed: u64) -> SimFrame {
         let depth = sensor.apply(&self.scene, &self.camera, &truth, seed);
         SimFrame { depth, truth, intrinsics: self.camera.intrinsics }
     }

@@ -388,7 +388,7 @@ fn pile_scores(frames: &[SceneResult], piles: &[usize]) -> Vec<Option<f64>> {
         .collect()
 }
 
-/// Piles (scored by both) on which `tuned` scored higher than `default`, and lower.
+/// Piles (or scenes; scored by both) on which `tuned` scored higher than `default`, and lower.
 fn paired_pile_counts(default: &[Option<f64>], tuned: &[Option<f64>]) -> (usize, usize) {
     default.iter().zip(tuned).fold((0, 0), |(better, worse), pair| match pair {
         (Some(d), Some(t)) => (better + usize::from(t > d), worse + usize::from(t < d)),
@@ -399,11 +399,9 @@ fn paired_pile_counts(default: &[Option<f64>], tuned: &[Option<f64>]) -> (usize,
 /// Scenes (counted by both) on which `tuned` scored higher than `default`, and lower: the two are
 /// [`evaluate`]'s per-scene results on the same scenes, which come in scene order.
 fn paired_counts(default: &[SceneResult], tuned: &[SceneResult]) -> (usize, usize) {
-    let pairs = default.iter().zip(tuned).filter(|(d, t)| d.counted && t.counted);
-    pairs.fold((0, 0), |(better, worse), (d, t)| {
-        debug_assert_eq!(d.name, t.name, "per-scene results out of step");
-        (better + usize::from(t.score > d.score), worse + usize::from(t.score < d.score))
-    })
+    debug_assert!(default.iter().zip(tuned).all(|(d, t)| d.name == t.name), "per-scene results out of step");
+    let scores = |r: &[SceneResult]| r.iter().map(|s| s.counted.then_some(s.score)).collect::<Vec<_>>();
+    paired_pile_counts(&scores(default), &scores(tuned))
 }
 
 /// Three seeded, disjoint index sets: tune, selection, test.

@@ -113,13 +113,10 @@ const REOBSERVATION_STREAM: u64 = 2;
 /// frame) cannot be seen again: none.
 pub fn reobservations(scene: &EvalScene, n: usize, seed: u64, options: &EvalOptions) -> Vec<EvalScene> {
     let Some(pile) = &scene.pile else { return Vec::new() };
-    let sensor = SensorModel::default();
-    (0..n)
-        .map(|r| {
-            let frame = pile.observe(&sensor, scene_seed(seed, r, REOBSERVATION_STREAM));
-            EvalScene::from_sim(format!("{}~{}", scene.name, r + 1), pile, &frame, options)
-        })
-        .collect()
+    let seeds: Vec<u64> = (0..n).map(|r| scene_seed(seed, r, REOBSERVATION_STREAM)).collect();
+    let frames = pile.observations(&SensorModel::default(), &seeds);
+    let name = |r: usize| format!("{}~{}", scene.name, r + 1);
+    frames.iter().enumerate().map(|(r, frame)| EvalScene::from_sim(name(r), pile, frame, options)).collect()
 }
 
 #[cfg(test)]
@@ -139,8 +136,13 @@ mod tests {
             assert_ne!(bits(f), bits(&scene), "new sensor noise");
         }
         assert_ne!(bits(&fresh[0]), bits(&fresh[1]));
-        // Seeded: the same call gives the same frames.
+        // Seeded: the same call gives the same frames, and each is the pile's own `observe` of its seed.
         assert_eq!(bits(&reobservations(&scene, 1, 9, &options)[0]), bits(&fresh[0]));
+        let pile = scene.pile.as_ref().unwrap();
+        for (r, f) in fresh.iter().enumerate() {
+            let own = pile.observe(&SensorModel::default(), scene_seed(9, r, REOBSERVATION_STREAM));
+            assert_eq!(bits(f), own.depth.data().iter().map(|z| z.to_bits()).collect::<Vec<_>>());
+        }
         let recorded = EvalScene { pile: None, ..scene };
         assert!(reobservations(&recorded, 2, 9, &options).is_empty(), "a recorded frame has no other view");
     }

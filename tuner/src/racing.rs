@@ -128,8 +128,8 @@ impl Budget {
 /// Two-sided exact sign test (McNemar's exact test for paired binary outcomes): the p-value of
 /// `better` scenes won and `worse` scenes lost (ties dropped) if either config were as likely to win
 /// a scene as the other, `min(1, 2 P(X <= min(better, worse)))` with `X ~ Binomial(better + worse,
-/// 1/2)`. 1 when nothing differs. Used to say whether a tuned config's test-scene gain or loss over
-/// the default is more than the scenes' luck.
+/// 1/2)`. 1 when nothing differs. Used to say whether a tuned config's gain or loss over the default
+/// (on test scenes, or on the selection piles' fresh views) is more than the scenes' luck.
 pub fn sign_test_p_value(better: usize, worse: usize) -> f64 {
     let n = better + worse;
     let k = better.min(worse);
