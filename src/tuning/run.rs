@@ -538,7 +538,9 @@ fn run_hand<P: HandOps>(
     let test = subset(&set.scenes, &test_idx);
     let m = |p: &P, scenes: &[EvalScene]| evaluate(scenes, &p.clone().wrap(), &opts.eval, true);
     let tuned_tune = if exported_default { d_tune.score } else { m(&tuned, &tune_scenes)?.score };
-    let (d_test, t_test) = (m(&base, &test)?, m(&tuned, &test)?);
+    let d_test = m(&base, &test)?;
+    // A kept default is the same config: its test metrics are the default's, not worth a second run.
+    let t_test = if exported_default { d_test.clone() } else { m(&tuned, &test)? };
     let top1 = |x: &Metrics| if opts.eval.objective == Objective::Top1 { x.score } else { x.top1_success };
     let clearing = |p: &P| -> Result<Option<f64>> {
         if !opts.clearing_report || test.iter().any(|s| s.pile.is_none()) {
@@ -550,7 +552,8 @@ fn run_hand<P: HandOps>(
     let (d_clear, t_clear) = if opts.eval.objective == Objective::Clearing {
         (d_test.clearing_success, t_test.clearing_success)
     } else {
-        (clearing(&base)?, clearing(&tuned)?)
+        let d_clear = clearing(&base)?;
+        (d_clear, if exported_default { d_clear } else { clearing(&tuned)? })
     };
 
     let (better, worse) = paired_counts(&d_test.per_scene, &t_test.per_scene);
