@@ -367,6 +367,35 @@ fn pooled_score(s: &ExportScores, n_tune: usize, n_select: usize) -> f64 {
     (s.tune * a + s.select * b) / (a + b).max(1.0)
 }
 
+/// Confirms candidates one at a time, best pooled score first (the earlier on ties), and stops as
+/// soon as one is exported or none of the rest could be: the same choice as confirming every
+/// candidate and then calling [`choose_export`], for fewer evaluations (confirming is the costly part
+/// of the choice: each candidate is judged on every fresh frame). `confirm(i)` returns candidate
+/// `i`'s (piles won, piles lost); candidates left unconfirmed keep (0, 0). The best pooled candidate
+/// is always confirmed, since a kept default reports its confirmation.
+fn confirm_lazily(
+    default: ExportScores,
+    candidates: &mut [ExportScores],
+    n_tune: usize,
+    n_select: usize,
+    mut confirm: impl FnMut(usize) -> Result<(usize, usize)>,
+) -> Result<Option<usize>> {
+    let pooled = |s: &ExportScores| pooled_score(s, n_tune, n_select);
+    let mut order: Vec<usize> = (0..candidates.len()).collect();
+    order.sort_by(|&a, &b| pooled(&candidates[b]).total_cmp(&pooled(&candidates[a])));
+    for (k, &i) in order.iter().enumerate() {
+        // Below the default's pooled score a candidate cannot be exported, nor can any after it.
+        if k > 0 && pooled(&candidates[i]) <= pooled(&default) {
+            break;
+        }
+        (candidates[i].better, candidates[i].worse) = confirm(i)?;
+        if choose_export(default, std::slice::from_ref(&candidates[i]), n_tune, n_select).is_some() {
+            break;
+        }
+    }
+    Ok(choose_export(default, candidates, n_tune, n_select))
+}
+
 /// The candidate with the best pooled score (the earlier on ties), if any.
 fn best_pooled(candidates: &[ExportScores], n_tune: usize, n_select: usize) -> Option<usize> {
     let pooled = |i: usize| pooled_score(&candidates[i], n_tune, n_select);
@@ -497,6 +526,8 @@ fn run_hand<P: HandOps>(
         }
     }
     // Confirmation on fresh observations of the selection piles, made only when a candidate survived.
+    let default_scores = ExportScores { tune: d_tune.score, select: default_select, better: 0, worse: 0 };
+    let mut scores: Vec<ExportScores> = candidates.iter().map(|c| c.0).collect();
     if !candidates.is_empty() {
         let frames: Vec<Vec<EvalScene>> = select
             .par_iter()
@@ -513,13 +544,12 @@ fn run_hand<P: HandOps>(
         let piles: Vec<usize> = frames.iter().map(Vec::len).collect();
         let frames: Vec<EvalScene> = frames.into_iter().flatten().collect();
         let d_piles = pile_scores(&evaluate(&frames, &base.clone().wrap(), &opts.eval, true)?.per_scene, &piles);
-        for (scores, _, p) in &mut candidates {
-            let m = evaluate(&frames, &p.clone().wrap(), &opts.eval, true)?;
-            (scores.better, scores.worse) = paired_pile_counts(&d_piles, &pile_scores(&m.per_scene, &piles));
-        }
+        let params: Vec<&P> = candidates.iter().map(|c| &c.2).collect();
+        confirm_lazily(default_scores, &mut scores, tune_idx.len(), select_idx.len(), |i| {
+            let m = evaluate(&frames, &params[i].clone().wrap(), &opts.eval, true)?;
+            Ok(paired_pile_counts(&d_piles, &pile_scores(&m.per_scene, &piles)))
+        })?;
     }
-    let default_scores = ExportScores { tune: d_tune.score, select: default_select, better: 0, worse: 0 };
-    let scores: Vec<ExportScores> = candidates.iter().map(|c| c.0).collect();
     let chosen = choose_export(default_scores, &scores, tune_idx.len(), select_idx.len());
     // The exported config's score on the selection scenes (written to its provenance).
     let selection_score = chosen.map_or(default_select, |i| scores[i].select);
@@ -703,6 +733,51 @@ mod tests {
         assert_eq!(choose_export(default, &[s(0.60, 0.75, 7, 0), s(0.80, 0.875, 8, 0)], 16, 8), Some(1));
         assert_eq!(choose_export(default, &[s(0.80, 0.75, 7, 0), s(0.80, 0.75, 7, 0)], 16, 8), Some(0));
         assert_eq!(choose_export(default, &[], 16, 8), None);
+    }
+
+    proptest::proptest! {
+        /// Confirming lazily exports what confirming every candidate would, reports the same
+        /// confirmation for a kept default, and never confirms more.
+        #[test]
+        fn lazy_confirmation_chooses_as_confirming_every_candidate(
+            raw in proptest::collection::vec((0u8..9, 0u8..9, 0usize..12, 0usize..12), 0..6),
+        ) {
+            let default = s(0.5, 0.5, 0, 0);
+            // Coarse scores, so that ties in the pooled score are common.
+            let piles: Vec<(usize, usize)> = raw.iter().map(|r| (r.2, r.3)).collect();
+            let unconfirmed: Vec<ExportScores> =
+                raw.iter().map(|r| s(r.0 as f64 / 8.0, r.1 as f64 / 8.0, 0, 0)).collect();
+            let eager: Vec<ExportScores> =
+                unconfirmed.iter().zip(&piles).map(|(c, p)| s(c.tune, c.select, p.0, p.1)).collect();
+            let expected = choose_export(default, &eager, 16, 8);
+            let mut lazy = unconfirmed.clone();
+            let mut calls = 0;
+            let chosen = confirm_lazily(default, &mut lazy, 16, 8, |i| {
+                calls += 1;
+                Ok(piles[i])
+            })
+            .unwrap();
+            proptest::prop_assert_eq!(chosen, expected);
+            proptest::prop_assert!(calls <= eager.len());
+            let report = |scores: &[ExportScores]| {
+                chosen.or_else(|| best_pooled(scores, 16, 8)).map(|i| (scores[i].better, scores[i].worse))
+            };
+            proptest::prop_assert_eq!(report(&lazy), report(&eager));
+        }
+    }
+
+    #[test]
+    fn lazy_confirmation_stops_at_the_first_exported_candidate() {
+        let default = s(0.5, 0.5, 0, 0);
+        let mut scores = [s(0.6, 0.75, 0, 0), s(0.9, 0.875, 0, 0), s(0.7, 0.75, 0, 0)];
+        let mut confirmed = Vec::new();
+        let chosen = confirm_lazily(default, &mut scores, 16, 8, |i| {
+            confirmed.push(i);
+            Ok((8, 0))
+        })
+        .unwrap();
+        assert_eq!(chosen, Some(1));
+        assert_eq!(confirmed, vec![1], "the best pooled passes: the others are not confirmed");
     }
 
     fn result(name: &str, score: f64, counted: bool) -> SceneResult {
