@@ -59,6 +59,57 @@ struct Piece {
     aabb: Aabb,
 }
 
+impl Piece {
+    /// The first hit within `max_toi` (solid: 0 from inside) and its outward world normal.
+    fn cast(&self, ray: &Ray, max_toi: f32) -> Option<(f32, Vector)> {
+        raycast::cast_ray_and_get_normal(self.shape.as_ref(), &self.pose, ray, max_toi, true)
+            .map(|h| (h.time_of_impact, h.normal))
+    }
+
+    /// Whether the piece lies on the ray within `0 < toi <= max_toi`.
+    fn blocks(&self, ray: &Ray, max_toi: f32) -> bool {
+        raycast::cast_ray(self.shape.as_ref(), &self.pose, ray, max_toi, true).is_some_and(|t| t > 0.0)
+    }
+}
+
+/// A ray prepared for slab tests against many bounding boxes: its inverse direction is computed
+/// once, not per box.
+struct Slabs<'r> {
+    ray: &'r Ray,
+    inv_dir: Vector,
+    /// Whether the inverse direction is finite (so no slab product can be NaN) and the origin too.
+    /// Otherwise (a direction with a zero or subnormal component) every box goes to parry's test.
+    finite: bool,
+}
+
+impl<'r> Slabs<'r> {
+    fn new(ray: &'r Ray) -> Slabs<'r> {
+        let inv_dir = Vector::ONE / ray.dir;
+        Slabs { ray, inv_dir, finite: inv_dir.is_finite() && ray.origin.is_finite() }
+    }
+
+    /// Exactly `aabb.cast_local_ray(ray, max_toi, true)`: where the ray enters `aabb` (0 from
+    /// inside), if it does within `max_toi`. The same products as parry's (`(min - o) * (1 / d)`),
+    /// so the same bits; parry stops at the first axis where the interval empties, but the interval
+    /// only shrinks, so testing it once at the end gives the same answer. With no NaN possible the
+    /// comparisons can be plain selects.
+    #[inline]
+    fn entry(&self, aabb: &Aabb, max_toi: f32) -> Option<f32> {
+        if !self.finite {
+            return aabb.cast_local_ray(self.ray, max_toi, true);
+        }
+        let t0 = (aabb.mins - self.ray.origin) * self.inv_dir;
+        let t1 = (aabb.maxs - self.ray.origin) * self.inv_dir;
+        let (mut enter, mut exit) = (0.0f32, max_toi);
+        for i in 0..3 {
+            let (near, far) = if t0[i] > t1[i] { (t1[i], t0[i]) } else { (t0[i], t1[i]) };
+            enter = if near > enter { near } else { enter };
+            exit = if far < exit { far } else { exit };
+        }
+        (enter <= exit).then_some(enter)
+    }
+}
+
 impl<'a> RayCaster<'a> {
     /// Prepares `scene` for ray casting: compounds are split into their parts, each with its own
     /// world bounding box (tighter culling than the compound's box).
@@ -83,17 +134,18 @@ impl<'a> RayCaster<'a> {
     }
 
     fn cast_among<'p>(&self, ray: &Ray, max_toi: f32, pieces: impl Iterator<Item = &'p Piece>) -> Option<Hit> {
+        let slabs = Slabs::new(ray);
         let mut best = max_toi;
         let mut hit = None;
         for piece in pieces {
-            match piece.aabb.cast_local_ray(ray, best, true) {
+            match slabs.entry(&piece.aabb, best) {
                 Some(t) if t < best => {}
                 _ => continue,
             }
-            if let Some(inter) = raycast::cast_ray_and_get_normal(piece.shape.as_ref(), &piece.pose, ray, best, true) {
-                if inter.time_of_impact < best && inter.time_of_impact > 0.0 {
-                    best = inter.time_of_impact;
-                    hit = Some(Hit { body: piece.body, toi: best, normal: inter.normal });
+            if let Some((toi, normal)) = piece.cast(ray, best) {
+                if toi < best && toi > 0.0 {
+                    best = toi;
+                    hit = Some(Hit { body: piece.body, toi, normal });
                 }
             }
         }
@@ -102,10 +154,8 @@ impl<'a> RayCaster<'a> {
 
     /// Whether anything lies on the ray before `max_toi` (stops at the first hit found).
     pub fn blocked(&self, ray: &Ray, max_toi: f32) -> bool {
-        self.pieces.iter().any(|p| {
-            p.aabb.cast_local_ray(ray, max_toi, true).is_some()
-                && raycast::cast_ray(p.shape.as_ref(), &p.pose, ray, max_toi, true).is_some_and(|t| t > 0.0)
-        })
+        let slabs = Slabs::new(ray);
+        self.pieces.iter().any(|p| slabs.entry(&p.aabb, max_toi).is_some() && p.blocks(ray, max_toi))
     }
 
     /// Bins the pieces by where a pinhole view from `origin` (turned by `rotation`, camera-frame
@@ -159,10 +209,8 @@ impl<'a> RayCaster<'a> {
             return false;
         }
         let ray = Ray::new(start, to / dist);
-        let hit = |p: &Piece| {
-            p.aabb.cast_local_ray(&ray, dist, true).is_some()
-                && raycast::cast_ray(p.shape.as_ref(), &p.pose, &ray, dist, true).is_some_and(|t| t > 0.0)
-        };
+        let slabs = Slabs::new(&ray);
+        let hit = |p: &Piece| slabs.entry(&p.aabb, dist).is_some() && p.blocks(&ray, dist);
         let q = culling.inv_rot * (start - culling.origin);
         if q.z <= 1e-6 {
             return self.pieces.iter().any(hit);
@@ -386,6 +434,31 @@ mod tests {
                 proptest::prop_assert!((f.1 - s.1).abs() < 1e-5, "body {} fast {} slow {}", f.0, f.1, s.1);
             }
             proptest::prop_assert_eq!(caster.blocked(&ray, 100.0), slow.is_some());
+        }
+
+        /// The slab test with a precomputed inverse direction gives parry's `Aabb::cast_local_ray`
+        /// to the bit, on boxes and rays with components that may be zero (parry's special case),
+        /// rays from inside, outside and on a face, and limits that may stop short of the box.
+        #[test]
+        fn slab_test_matches_parry_on_random_boxes(
+            lo in proptest::array::uniform3(-0.5f32..0.5), ext in proptest::array::uniform3(0.0f32..0.4),
+            o in proptest::array::uniform3(-1.0f32..1.0), d in proptest::array::uniform3(-1.0f32..1.0),
+            zero in 0usize..8, on_face in 0usize..4, max_toi in 0.0f32..3.0,
+        ) {
+            let aabb = Aabb::new(Vector::from(lo), Vector::from(lo) + Vector::from(ext));
+            let (mut o, mut d) = (Vector::from(o), Vector::from(d));
+            for i in 0..3 {
+                if zero & (1 << i) != 0 {
+                    d[i] = 0.0;
+                }
+            }
+            if on_face < 3 {
+                o[on_face] = aabb.mins[on_face];
+            }
+            let ray = Ray::new(o, d);
+            let ours = Slabs::new(&ray).entry(&aabb, max_toi);
+            let theirs = aabb.cast_local_ray(&ray, max_toi, true);
+            proptest::prop_assert_eq!(ours, theirs);
         }
 
         #[test]
