@@ -10,12 +10,21 @@
 //! axis), twelve edge cylinders and eight corner balls, and each has a closed-form ray intersection:
 //! the first hit over the 23 is exact. Cylinders keep parry's (exact) time of impact with the normal
 //! of the nearest surface at the hit (parry's is up to 20 degrees off near a cap's rim). Compounds
-//! holding either are cast part by part; every other shape goes to parry, whose cuboids, balls,
-//! capsules and convex hulls are exact (the tests check them against closed forms too).
+//! holding either are cast part by part; every other shape goes to parry, whose cuboids, balls and
+//! capsules are exact (the tests check them against closed forms too).
+//!
+//! Convex hulls are not: parry 0.31 casts onto them with the same GJK iteration, which on the
+//! nuggets' and potatoes' hulls stops millimetres short of (or past) the surface on some rays and
+//! even reports hits for rays passing millimetres off the hull (its point containment test agrees
+//! with those phantom hits; the proofs are in the tests). [`cast_ray_and_get_normal`] still hands
+//! hulls to parry, as its other callers (the judge) expect; [`ConvexPlanes`] casts onto a placed
+//! hull exactly, in one pass over its facets' planes, for callers casting many rays at it (the
+//! renderer).
 
+use parry3d::glamx::{BVec4A, Vec4};
 use parry3d::math::{Pose, Vector};
 use parry3d::query::{Ray, RayIntersection};
-use parry3d::shape::{FeatureId, Shape};
+use parry3d::shape::{ConvexPolyhedron, FeatureId, Shape};
 
 /// The first intersection of `ray` with `shape` at `pose` within `max_toi` (see the module docs),
 /// with the outward normal. With `solid`, a ray starting inside hits at 0 (normal zero).
@@ -203,6 +212,119 @@ fn smaller_root(a: f32, b: f32, c: f32) -> Option<f32> {
     Some(t)
 }
 
+/// A convex hull placed in the world as the intersection of its facets' half-spaces, for exact
+/// ray casts in closed form (Kay-Kajiya slabs): a ray enters the hull at the latest of its entries
+/// into the half-spaces it crosses inward and leaves at the earliest exit, and hits it when it
+/// enters before it leaves.
+///
+/// The planes come from a triangulation of the hull (parry's quickhull again on the hull's
+/// vertices), not from [`ConvexPolyhedron::faces`]: parry merges adjacent triangles whose normals
+/// are within about 1.5 degrees into one face and keeps the first triangle's normal, so a merged
+/// face of a nugget is off its vertices by up to 0.3 mm. Each plane's offset is the hull's support
+/// along its normal (the largest `n . p` over all vertices), so every half-space contains the hull
+/// whatever the rounding, and the triangle's own vertices put it on the hull's surface.
+///
+/// The planes are turned into the world frame once, so a ray needs no inverse transform per piece;
+/// they stay anchored at the hull's origin (`centre`), so that the offsets keep their local size
+/// (centimetres) and the ray origin is taken relative to it before the dot products (no cancellation
+/// between metre-sized terms). They are stored four at a time, one SIMD lane each.
+pub struct ConvexPlanes {
+    centre: Vector,
+    /// Per group of four planes: normal x, y, z and offset, lane `k` being plane `4 * group + k`.
+    /// Padding lanes have a zero normal and offset 1: never crossed, never left.
+    groups: Vec<[Vec4; 4]>,
+    /// World normal of each plane.
+    normals: Vec<Vector>,
+}
+
+impl ConvexPlanes {
+    /// The planes of `poly` placed at `pose`; `None` when its vertices cannot be triangulated again
+    /// (a degenerate hull: leave it to parry).
+    pub fn new(poly: &ConvexPolyhedron, pose: &Pose) -> Option<ConvexPlanes> {
+        let pts = poly.points();
+        let (verts, tris) = parry3d::transformation::try_convex_hull(pts).ok()?;
+        let inner = pts.iter().copied().sum::<Vector>() / pts.len() as f32;
+        let mut normals = Vec::with_capacity(tris.len());
+        let mut offsets = Vec::with_capacity(tris.len());
+        for t in &tris {
+            let [a, b, c] = t.map(|i| verts[i as usize]);
+            // A sliver has no normal (and the planes around it close the hull).
+            let Some(mut n) = (b - a).cross(c - a).try_normalize() else { continue };
+            // Outward whatever the winding: away from a point inside.
+            if n.dot(a - inner) < 0.0 {
+                n = -n;
+            }
+            normals.push(pose.rotation * n);
+            offsets.push(pts.iter().map(|p| n.dot(*p)).fold(f32::NEG_INFINITY, f32::max));
+        }
+        if normals.len() < 4 {
+            return None;
+        }
+        // Pad the last group with planes that nothing crosses (zero normal, positive offset).
+        let plane = |k: usize| normals.get(k).map_or((Vector::ZERO, 1.0), |n| (*n, offsets[k]));
+        let groups = (0..normals.len().div_ceil(4))
+            .map(|g| {
+                let p: [(Vector, f32); 4] = std::array::from_fn(|k| plane(4 * g + k));
+                let column = |f: fn(&(Vector, f32)) -> f32| Vec4::from_array(p.each_ref().map(f));
+                [column(|(n, _)| n.x), column(|(n, _)| n.y), column(|(n, _)| n.z), column(|(_, o)| *o)]
+            })
+            .collect();
+        Some(ConvexPlanes { centre: pose.translation, groups, normals })
+    }
+
+    /// The first intersection of `ray` with the hull within `max_toi` and the outward normal of the
+    /// facet entered there, with parry's conventions for a solid cast: a ray starting inside (or on
+    /// the surface) hits at 0 with the normal `-dir / |dir|`, as parry's GJK cast reports it.
+    pub fn cast(&self, ray: &Ray, max_toi: f32) -> Option<(f32, Vector)> {
+        let (t_in, t_out, plane) = self.clip(ray, max_toi);
+        // parry does not cast a ray without a direction.
+        if t_in > t_out || t_out < 0.0 || t_in > max_toi || ray.dir == Vector::ZERO {
+            None
+        } else if t_in <= 0.0 {
+            Some((0.0, -ray.dir.normalize()))
+        } else {
+            Some((t_in, self.normals[plane]))
+        }
+    }
+
+    /// Where the line `origin + t dir` enters and leaves the hull's half-spaces (`enter > exit` for
+    /// a miss; exit `-inf` when it runs outside a face parallel to it) and the plane it enters
+    /// last. Gives up with an infinite entry as soon as the entry passes `max_toi`.
+    fn clip(&self, ray: &Ray, max_toi: f32) -> (f32, f32, usize) {
+        let o = ray.origin - self.centre;
+        let (ox, oy, oz) = (Vec4::splat(o.x), Vec4::splat(o.y), Vec4::splat(o.z));
+        let (dx, dy, dz) = (Vec4::splat(ray.dir.x), Vec4::splat(ray.dir.y), Vec4::splat(ray.dir.z));
+        let (zero, limit) = (Vec4::ZERO, Vec4::splat(max_toi));
+        let mut enter = Vec4::NEG_INFINITY;
+        let mut exit = Vec4::INFINITY;
+        // Per lane, the index (a float, exact) of the plane that set `enter`.
+        let mut entered = Vec4::ZERO;
+        let mut index = Vec4::new(0.0, 1.0, 2.0, 3.0);
+        let mut outside_parallel = BVec4A::FALSE;
+        for [nx, ny, nz, off] in &self.groups {
+            // Inside the half-space `n . (x - centre) <= off` while `t (n . dir) <= num`. A lane
+            // not crossing its plane (den = 0) may divide to NaN, but is never selected.
+            let num = *off - (*nx * ox + *ny * oy + *nz * oz);
+            let den = *nx * dx + *ny * dy + *nz * dz;
+            let t = num / den;
+            let later = den.cmplt(zero) & t.cmpgt(enter);
+            enter = Vec4::select(later, t, enter);
+            entered = Vec4::select(later, index, entered);
+            exit = Vec4::select(den.cmpgt(zero), exit.min(t), exit);
+            outside_parallel |= den.cmpeq(zero) & num.cmplt(zero);
+            index += Vec4::splat(4.0);
+            // `enter` only grows: once past `max_toi` the ray cannot hit in time.
+            if enter.cmpgt(limit).any() {
+                return (f32::INFINITY, f32::NEG_INFINITY, 0);
+            }
+        }
+        let t_in = enter.max_element();
+        let t_out = if outside_parallel.any() { f32::NEG_INFINITY } else { exit.min_element() };
+        let lane = enter.cmpeq(Vec4::splat(t_in)).bitmask().trailing_zeros() as usize;
+        (t_in, t_out, entered.to_array()[lane & 3] as usize)
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -292,5 +414,222 @@ mod tests {
                 }
             }
         }
+    }
+
+    /// A xorshift stream of uniform numbers in [-1, 1) (tests only).
+    struct Stream(u64);
+
+    impl Stream {
+        fn next(&mut self) -> f32 {
+            self.0 ^= self.0 << 13;
+            self.0 ^= self.0 >> 7;
+            self.0 ^= self.0 << 17;
+            (self.0 >> 40) as f32 / (1u64 << 24) as f32 * 2.0 - 1.0
+        }
+
+        fn vector(&mut self) -> Vector {
+            Vector::new(self.next(), self.next(), self.next())
+        }
+    }
+
+    /// A random hull of `n` points (an ellipsoid-ish cloud of a few centimetres, some interior
+    /// points) at a random pose.
+    fn random_hull(rng: &mut Stream, n: usize) -> (SharedShape, Pose) {
+        let axes = Vector::new(0.03, 0.02, 0.015) + rng.vector().abs() * 0.02;
+        let pts: Vec<Vector> = (0..n).map(|_| rng.vector() * axes).collect();
+        let axis = rng.vector().try_normalize().unwrap_or(Vector::Z);
+        let pose = Pose::from_parts(rng.vector() * 0.2, Rotation::from_axis_angle(axis, 3.0 * rng.next()));
+        (SharedShape::convex_hull(&pts).expect("a random cloud spans a volume"), pose)
+    }
+
+    /// Whether `n` is an outward normal of the hull at `p`: `p` is (within `tol`) the hull's
+    /// farthest point along it.
+    fn supports(poly: &ConvexPolyhedron, pose: &Pose, p: Vector, n: Vector, tol: f32) -> bool {
+        let local = pose.inverse_transform_point(p);
+        let ln = pose.rotation.inverse() * n;
+        let support = poly.points().iter().map(|q| ln.dot(*q)).fold(f32::NEG_INFINITY, f32::max);
+        (support - ln.dot(local)).abs() <= tol
+    }
+
+    /// How far `p` (world) is from the surface of the hull when it lies on one of the triangles of
+    /// a triangulation of it (barycentric coordinates above -1e-4, so edges and corners count),
+    /// with that triangle's outward world normal; `None` when it is on none. A point on the surface
+    /// is on the hull, so a cast whose hit passes this and never enters before the hull (every
+    /// plane of [`ConvexPlanes`] contains it) is exact. The triangulation is checked to be convex.
+    fn on_surface(poly: &ConvexPolyhedron, pose: &Pose, p: Vector) -> Option<(f32, Vector)> {
+        let (v, tris) = parry3d::transformation::try_convex_hull(poly.points()).unwrap();
+        let p = pose.inverse_transform_point(p).as_dvec3();
+        let mut best: Option<(f32, Vector)> = None;
+        for t in &tris {
+            let [a, b, c] = t.map(|i| v[i as usize].as_dvec3());
+            let n = (b - a).cross(c - a);
+            assert!(poly.points().iter().all(|q| n.normalize().dot(q.as_dvec3() - a) <= 1e-7), "not convex");
+            let area = n.length_squared();
+            let bary = [(b - p).cross(c - p).dot(n) / area, (c - p).cross(a - p).dot(n) / area];
+            if bary[0].min(bary[1]).min(1.0 - bary[0] - bary[1]) > -1e-4 {
+                let dist = (p - a).dot(n.normalize()).abs() as f32;
+                if best.is_none_or(|(d, _)| dist < d) {
+                    best = Some((dist, pose.rotation * n.normalize().as_vec3()));
+                }
+            }
+        }
+        best
+    }
+
+    /// Random rays at the hull: from outside (8-20 cm away, not unit, like the renderer's) toward a
+    /// point within 4 cm of its centre, through one of its vertices (edges and corners, grazing),
+    /// and from inside (a convex combination of the vertices, so strictly inside).
+    fn random_ray(rng: &mut Stream, k: usize, centre: Vector, vertices: &[Vector]) -> Ray {
+        match k % 3 {
+            0 => {
+                let from = centre + rng.vector().normalize_or(Vector::X) * (0.14 + 0.06 * rng.next());
+                let to = centre + rng.vector() * 0.04;
+                Ray::new(from, (to - from) * (1.0 + 0.5 * rng.next().abs()))
+            }
+            1 => {
+                let v = vertices[(rng.0 % vertices.len() as u64) as usize];
+                let from = centre + rng.vector().normalize_or(Vector::X) * 0.2;
+                Ray::new(from, (v - from).normalize())
+            }
+            _ => {
+                let w: Vec<f32> = vertices.iter().map(|_| rng.next().abs() + 0.01).collect();
+                let inside = vertices.iter().zip(&w).map(|(v, w)| *v * *w).sum::<Vector>() / w.iter().sum::<f32>();
+                Ray::new(inside, rng.vector().normalize_or(Vector::X))
+            }
+        }
+    }
+
+    /// How far from the surface parry's GJK cast may stop (m): its `eps_tol` is 1.2e-6, measured to
+    /// its simplex, and it is seen to stop up to 2e-6 outside.
+    const GJK_TOL: f32 = 3e-6;
+
+    proptest::proptest! {
+        #![proptest_config(proptest::prelude::ProptestConfig::with_cases(256))]
+
+        /// The closed-form hull cast on random hulls and rays (see `random_ray`), proved exact and
+        /// compared with parry's GJK cast.
+        ///
+        /// Exact: every plane contains the hull (its offset is the hull's support), so the ray
+        /// cannot meet the hull before the cast's entry, nor at all when it misses; a hit on the
+        /// hull's surface (within 1e-6 m of a triangle of its vertices) is then the first one. Its
+        /// normal is the facet's, wherever the hit is inside a facet.
+        ///
+        /// Against parry: the same hit or miss, toi within 1e-5 relative (or 3e-6 m across the
+        /// surface, GJK's own tolerance), normals within 0.5 degree or ours a normal of the hull at the hit (edges,
+        /// corners, and faces where parry's normal is degrees off), except for grazing rays (either
+        /// answer when our chord through the hull, or parry's hit off it, is under 1e-5 m) and
+        /// where parry's hit is provably off the hull. parry 0.31's GJK ray
+        /// cast is off by up to millimetres on about one ray in ten from outside and a few in a
+        /// hundred aimed at vertices, mostly stopping short in front of the hull (the stagnation
+        /// exit of `minkowski_ray_cast`); it also reports hits for rays passing millimetres off the
+        /// hull and now and then misses from inside.
+        #[test]
+        fn closed_form_hull_casts_are_exact_and_agree_with_parry(seed in 1u64.., n in 5usize..60) {
+            let mut rng = Stream(seed);
+            let (shape, pose) = random_hull(&mut rng, n);
+            let poly = shape.as_convex_polyhedron().unwrap();
+            let planes = ConvexPlanes::new(poly, &pose).unwrap();
+            let vertices: Vec<Vector> = poly.points().iter().map(|p| pose * *p).collect();
+            let tol = 1e-6;
+            for (plane, normal) in planes.normals.iter().enumerate() {
+                let off = planes.groups[plane / 4][3].to_array()[plane % 4];
+                let support =
+                    vertices.iter().map(|v| normal.dot(*v - pose.translation)).fold(f32::NEG_INFINITY, f32::max);
+                proptest::prop_assert!((support - off).abs() <= tol, "plane {} is not the hull's support", plane);
+            }
+            for k in 0..60 {
+                let ray = random_ray(&mut rng, k, pose.translation, &vertices);
+                let max_toi = 1.0;
+                let ours = planes.cast(&ray, max_toi);
+                let theirs =
+                    shape.cast_ray_and_get_normal(&pose, &ray, max_toi, true).map(|h| (h.time_of_impact, h.normal));
+                let (t_in, t_out, _) = planes.clip(&ray, f32::INFINITY);
+                let grazing = (t_out - t_in).abs() <= 1e-5 / ray.dir.length();
+                // Whether `n` is an outward normal of the hull at the point of `t`.
+                let normal_at = |t: f32, n: Vector| supports(poly, &pose, ray.point_at(t), n, tol);
+                if k % 3 == 2 {
+                    proptest::prop_assert_eq!(ours, Some((0.0, -ray.dir.normalize())), "from inside");
+                } else if let Some((t, n)) = ours {
+                    let surface = on_surface(poly, &pose, ray.point_at(t));
+                    proptest::prop_assert!(
+                        surface.is_some_and(|(d, _)| d <= tol),
+                        "hit {} off the surface by {:?}",
+                        t,
+                        surface
+                    );
+                    let on_edge = planes.normals.iter().filter(|p| normal_at(t, **p)).count() >= 2;
+                    let facet = surface.unwrap().1;
+                    let right = if on_edge { normal_at(t, n) } else { n.angle_between(facet) < 0.1f32.to_radians() };
+                    proptest::prop_assert!(right, "normal {:?} vs the facet's {:?} at {}", n, facet, t);
+                }
+                // 1e-5 relative, or GJK's own stopping distance from the surface (`GJK_TOL`), which
+                // is across the surface: along an oblique ray it is longer.
+                let len = ray.dir.length();
+                let cos = ours.map_or(1.0, |(_, n)| n.dot(ray.dir / len).abs());
+                let close = |ta: f32, tb: f32| (ta - tb).abs() * len <= (1e-5 * tb * len).max(GJK_TOL / cos);
+                // How far the point of `t` is outside the hull, beyond its farthest plane.
+                let beyond = |t: f32| {
+                    let o = ray.point_at(t) - pose.translation;
+                    let off = |i: usize| planes.groups[i / 4][3].to_array()[i % 4];
+                    planes.normals.iter().enumerate().map(|(i, n)| n.dot(o) - off(i)).fold(f32::NEG_INFINITY, f32::max)
+                };
+                // Grazing rays may go either way: ours hits through a chord under 1e-5 m, or
+                // parry's hit is within 1e-5 m of the hull.
+                let agree = match (ours, theirs) {
+                    (Some((ta, _)), Some((tb, _))) => close(ta, tb),
+                    (None, None) => true,
+                    (Some(_), None) => grazing,
+                    (None, Some((t, _))) => beyond(t) <= 1e-5,
+                };
+                if agree {
+                    if let (Some((t, n)), Some((_, m))) = (ours, theirs) {
+                        // Apart, ours must be a normal of the hull there: parry's then is one
+                        // too (an edge, a corner) or is not (GJK reports its last search
+                        // direction, which can be degrees off the face it stopped on).
+                        let right = n.angle_between(m) < 0.5f32.to_radians() || normal_at(t, n);
+                        proptest::prop_assert!(right, "normal {:?} vs parry {:?} at {}", n, m, t);
+                    }
+                } else if let Some((t, _)) = theirs.filter(|h| ours.is_none_or(|o| h.0 < o.0)) {
+                    // parry's hit is before ours (or ours misses): it must be provably outside the
+                    // hull, beyond one of its planes. (A later hit is wrong as ours is exact.)
+                    let outside = beyond(t) > tol;
+                    proptest::prop_assert!(outside, "parry {:?} vs ours {:?}: on the hull", theirs, ours);
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn a_box_hull_is_hit_at_its_face_with_the_face_normal() {
+        let h = Vector::new(0.03, 0.01, 0.05);
+        let corners: Vec<Vector> = (0..8)
+            .map(|i| {
+                Vector::new(
+                    if i & 1 == 0 { -h.x } else { h.x },
+                    if i & 2 == 0 { -h.y } else { h.y },
+                    if i & 4 == 0 { -h.z } else { h.z },
+                )
+            })
+            .collect();
+        let hull = SharedShape::convex_hull(&corners).unwrap();
+        let pose = Pose::translation(0.1, 0.2, 0.3);
+        let planes = ConvexPlanes::new(hull.as_convex_polyhedron().unwrap(), &pose).unwrap();
+        for axis in 0..3 {
+            for sign in [-1.0f32, 1.0] {
+                let mut dir = Vector::ZERO;
+                dir[axis] = -sign;
+                // From 20 cm off the face, slightly off its centre.
+                let from = pose.translation + Vector::new(0.003, -0.002, 0.004) - dir * 0.2;
+                let (t, n) = planes.cast(&Ray::new(from, dir), 1.0).expect("a ray at a face hits it");
+                let off = Vector::new(0.003, -0.002, 0.004)[axis] * sign;
+                assert!((t - (0.2 - h[axis] + off)).abs() < 1e-6, "axis {axis} sign {sign}: {t}");
+                assert!((n + dir).length() < 1e-6, "axis {axis} sign {sign}: {n:?}");
+                // Beyond reach, and from inside.
+                assert!(planes.cast(&Ray::new(from, dir), 0.2 - h[axis] + off - 1e-4).is_none());
+                assert_eq!(planes.cast(&Ray::new(pose.translation, dir), 1.0), Some((0.0, -dir)));
+            }
+        }
+        // Parallel to a face, just outside it: a miss.
+        assert!(planes.cast(&Ray::new(pose.translation + Vector::new(-0.2, 0.0101, 0.0), Vector::X), 1.0).is_none());
     }
 }

@@ -10,7 +10,7 @@ use parry3d::query::{Ray, RayCast};
 use parry3d::shape::SharedShape;
 use rayon::prelude::*;
 
-use super::raycast;
+use super::raycast::{self, ConvexPlanes};
 use super::scene::{Camera, Scene};
 use crate::depth::{DepthMap, Intrinsics};
 
@@ -57,18 +57,28 @@ struct Piece {
     pose: Pose,
     shape: SharedShape,
     aabb: Aabb,
+    /// A convex hull's face planes in the world frame, cast in closed form instead of parry's GJK
+    /// iteration (the planes take a quickhull to build: once per piece here, not per ray).
+    planes: Option<ConvexPlanes>,
 }
 
 impl Piece {
     /// The first hit within `max_toi` (solid: 0 from inside) and its outward world normal.
     fn cast(&self, ray: &Ray, max_toi: f32) -> Option<(f32, Vector)> {
-        raycast::cast_ray_and_get_normal(self.shape.as_ref(), &self.pose, ray, max_toi, true)
-            .map(|h| (h.time_of_impact, h.normal))
+        match &self.planes {
+            Some(planes) => planes.cast(ray, max_toi),
+            None => raycast::cast_ray_and_get_normal(self.shape.as_ref(), &self.pose, ray, max_toi, true)
+                .map(|h| (h.time_of_impact, h.normal)),
+        }
     }
 
     /// Whether the piece lies on the ray within `0 < toi <= max_toi`.
     fn blocks(&self, ray: &Ray, max_toi: f32) -> bool {
-        raycast::cast_ray(self.shape.as_ref(), &self.pose, ray, max_toi, true).is_some_and(|t| t > 0.0)
+        let toi = match &self.planes {
+            Some(planes) => planes.cast(ray, max_toi).map(|h| h.0),
+            None => raycast::cast_ray(self.shape.as_ref(), &self.pose, ray, max_toi, true),
+        };
+        toi.is_some_and(|t| t > 0.0)
     }
 }
 
@@ -118,7 +128,8 @@ impl<'a> RayCaster<'a> {
         for (body, b) in scene.bodies.iter().enumerate() {
             let mut push = |pose: Pose, shape: &SharedShape| {
                 let aabb = shape.compute_aabb(&pose);
-                pieces.push(Piece { body, pose, shape: shape.clone(), aabb });
+                let planes = shape.as_convex_polyhedron().and_then(|poly| ConvexPlanes::new(poly, &pose));
+                pieces.push(Piece { body, pose, shape: shape.clone(), aabb, planes });
             };
             match b.shape.as_compound() {
                 Some(c) => c.shapes().iter().for_each(|(p, s)| push(b.pose * *p, s)),
@@ -396,11 +407,17 @@ mod tests {
         SharedShape::convex_hull(&pts).unwrap()
     }
 
-    /// Slow reference: every body's exact ray cast, no bounding-box culling.
+    /// Slow reference: every body's exact ray cast, no bounding-box culling. Hulls are cast in
+    /// closed form, as the caster does: parry's GJK cast is millimetres off on some rays (see
+    /// `raycast`'s tests), and this test is about culling.
     fn brute_force(scene: &Scene, ray: &Ray, max_toi: f32) -> Option<(usize, f32)> {
         let mut best: Option<(usize, f32)> = None;
         for (i, b) in scene.bodies.iter().enumerate() {
-            if let Some(t) = crate::sim::raycast::cast_ray(b.shape.as_ref(), &b.pose, ray, max_toi, true) {
+            let toi = match b.shape.as_convex_polyhedron() {
+                Some(poly) => ConvexPlanes::new(poly, &b.pose).unwrap().cast(ray, max_toi).map(|h| h.0),
+                None => crate::sim::raycast::cast_ray(b.shape.as_ref(), &b.pose, ray, max_toi, true),
+            };
+            if let Some(t) = toi {
                 if t > 0.0 && best.is_none_or(|(_, bt)| t < bt) {
                     best = Some((i, t));
                 }
