@@ -235,6 +235,9 @@ pub struct ConvexPlanes {
     groups: Vec<[Vec4; 4]>,
     /// World normal of each plane.
     normals: Vec<Vector>,
+    /// The normal reported for a ray starting inside, `None` for parry's GJK convention
+    /// (`-dir / |dir|`).
+    inside_normal: Option<Vector>,
 }
 
 impl ConvexPlanes {
@@ -260,6 +263,22 @@ impl ConvexPlanes {
         if normals.len() < 4 {
             return None;
         }
+        Some(ConvexPlanes::from_planes(normals, offsets, pose.translation, None))
+    }
+
+    /// The six faces of the box of half extents `half` at `pose`. parry's cuboid cast is exact, but
+    /// goes through a dynamic dispatch, an inverse transform of the ray and a generic line clip;
+    /// this gives the same hits up to rounding (the same slabs, in the world frame), with parry's
+    /// zero normal for a ray starting inside.
+    pub fn cuboid(half: Vector, pose: &Pose) -> ConvexPlanes {
+        let axes = [Vector::X, Vector::Y, Vector::Z];
+        let normals = axes.iter().flat_map(|a| [*a, -*a]).map(|n| pose.rotation * n).collect();
+        let offsets = (0..6).map(|i| half[i / 2]).collect();
+        ConvexPlanes::from_planes(normals, offsets, pose.translation, Some(Vector::ZERO))
+    }
+
+    /// Planes `normals[i] . (x - centre) <= offsets[i]` (world normals), grouped four by four.
+    fn from_planes(normals: Vec<Vector>, offsets: Vec<f32>, centre: Vector, inside_normal: Option<Vector>) -> Self {
         // Pad the last group with planes that nothing crosses (zero normal, positive offset).
         let plane = |k: usize| normals.get(k).map_or((Vector::ZERO, 1.0), |n| (*n, offsets[k]));
         let groups = (0..normals.len().div_ceil(4))
@@ -269,19 +288,20 @@ impl ConvexPlanes {
                 [column(|(n, _)| n.x), column(|(n, _)| n.y), column(|(n, _)| n.z), column(|(_, o)| *o)]
             })
             .collect();
-        Some(ConvexPlanes { centre: pose.translation, groups, normals })
+        ConvexPlanes { centre, groups, normals, inside_normal }
     }
 
     /// The first intersection of `ray` with the hull within `max_toi` and the outward normal of the
     /// facet entered there, with parry's conventions for a solid cast: a ray starting inside (or on
-    /// the surface) hits at 0 with the normal `-dir / |dir|`, as parry's GJK cast reports it.
+    /// the surface) hits at 0 with the normal `-dir / |dir|` for a hull, as parry's GJK cast reports
+    /// it, and zero for a box.
     pub fn cast(&self, ray: &Ray, max_toi: f32) -> Option<(f32, Vector)> {
         let (t_in, t_out, plane) = self.clip(ray, max_toi);
         // parry does not cast a ray without a direction.
         if t_in > t_out || t_out < 0.0 || t_in > max_toi || ray.dir == Vector::ZERO {
             None
         } else if t_in <= 0.0 {
-            Some((0.0, -ray.dir.normalize()))
+            Some((0.0, self.inside_normal.unwrap_or_else(|| -ray.dir.normalize())))
         } else {
             Some((t_in, self.normals[plane]))
         }
@@ -594,6 +614,55 @@ mod tests {
                     // hull, beyond one of its planes. (A later hit is wrong as ours is exact.)
                     let outside = beyond(t) > tol;
                     proptest::prop_assert!(outside, "parry {:?} vs ours {:?}: on the hull", theirs, ours);
+                }
+            }
+        }
+    }
+
+    proptest::proptest! {
+        /// Boxes as planes agree with parry's (exact) cuboid cast up to rounding: the same hit or
+        /// miss but for rays grazing an edge (chord under 1e-6 m), hits within 1e-6 m across the
+        /// face (a few roundings of metre-sized coordinates; parry turns the ray into the box's
+        /// frame, this turns the box into the world's), the
+        /// same face normal unless the hit is on an edge (entries into two faces within 1e-6).
+        #[test]
+        fn box_planes_agree_with_parrys_cuboid(
+            half in proptest::array::uniform3(0.005f32..0.3), seed in 1u64.., inside in 0usize..4,
+        ) {
+            let mut rng = Stream(seed);
+            let half = Vector::from(half);
+            let axis = rng.vector().try_normalize().unwrap_or(Vector::Z);
+            let pose = Pose::from_parts(rng.vector() * 0.5, Rotation::from_axis_angle(axis, 3.0 * rng.next()));
+            let shape = SharedShape::cuboid(half.x, half.y, half.z);
+            let planes = ConvexPlanes::cuboid(half, &pose);
+            for _ in 0..40 {
+                let from = match inside {
+                    0 => pose * (rng.vector() * half * 0.99),
+                    _ => rng.vector().normalize_or(Vector::X) * 1.5,
+                };
+                let to = pose * (rng.vector() * half * 1.2);
+                let ray = Ray::new(from, (to - from) * (0.5 + rng.next().abs()));
+                let ours = planes.cast(&ray, 10.0);
+                let theirs =
+                    shape.cast_ray_and_get_normal(&pose, &ray, 10.0, true).map(|h| (h.time_of_impact, h.normal));
+                let (t_in, t_out, _) = planes.clip(&ray, f32::INFINITY);
+                let len = ray.dir.length();
+                match (ours, theirs) {
+                    (Some((t, n)), Some((s, m))) => {
+                        let across = (t - s).abs() * n.dot(ray.dir).abs();
+                        proptest::prop_assert!(across <= 1e-6, "toi {} vs parry {}", t, s);
+                        // Entries into the faces at the hit: two near `t` is an edge.
+                        let o = ray.point_at(t) - pose.translation;
+                        let on_face = |(p, i): (&Vector, usize)| (p.dot(o) - half[i / 2]).abs() < 1e-6;
+                        let edge = planes.normals.iter().zip(0..).filter(|f| on_face(*f)).count() >= 2;
+                        let same = n == m || (n - m).length() < 1e-5;
+                        proptest::prop_assert!(same || edge, "normal {:?} vs parry {:?}", n, m);
+                    }
+                    (None, None) => {}
+                    (a, b) => {
+                        let grazing = (t_out - t_in).abs() * len <= 1e-6;
+                        proptest::prop_assert!(grazing, "ours {:?} vs parry {:?}", a, b)
+                    }
                 }
             }
         }

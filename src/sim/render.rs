@@ -57,8 +57,9 @@ struct Piece {
     pose: Pose,
     shape: SharedShape,
     aabb: Aabb,
-    /// A convex hull's face planes in the world frame, cast in closed form instead of parry's GJK
-    /// iteration (the planes take a quickhull to build: once per piece here, not per ray).
+    /// A convex hull's or a box's face planes in the world frame, cast in closed form instead of
+    /// parry's GJK iteration (hulls) or generic cuboid cast (the planes take a quickhull to build:
+    /// once per piece here, not per ray).
     planes: Option<ConvexPlanes>,
 }
 
@@ -128,7 +129,11 @@ impl<'a> RayCaster<'a> {
         for (body, b) in scene.bodies.iter().enumerate() {
             let mut push = |pose: Pose, shape: &SharedShape| {
                 let aabb = shape.compute_aabb(&pose);
-                let planes = shape.as_convex_polyhedron().and_then(|poly| ConvexPlanes::new(poly, &pose));
+                let planes = match (shape.as_convex_polyhedron(), shape.as_cuboid()) {
+                    (Some(poly), _) => ConvexPlanes::new(poly, &pose),
+                    (_, Some(cuboid)) => Some(ConvexPlanes::cuboid(cuboid.half_extents, &pose)),
+                    _ => None,
+                };
                 pieces.push(Piece { body, pose, shape: shape.clone(), aabb, planes });
             };
             match b.shape.as_compound() {
