@@ -271,3 +271,35 @@ fn bad_tune_flags_fail_cleanly() {
     let out = bin().args(["tune", "--object", "brick", "--out", o.to_str().unwrap()]).output().unwrap();
     assert!(String::from_utf8_lossy(&out.stderr).contains("brick"));
 }
+
+/// The tuned configs shipped in `reports/example/tuned/` (from `scripts/tune_full.sh`) load and
+/// validate, and each one's provenance agrees with the shipped summary: a config regenerated without
+/// its summary (or the other way round) fails here.
+#[test]
+fn shipped_tuned_configs_load_and_match_their_summary() {
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("reports/example/tuned");
+    let mut summary = csv::Reader::from_path(dir.join("summary.csv")).expect("shipped summary");
+    let headers = summary.headers().unwrap().clone();
+    let mut types = 0;
+    for row in summary.records() {
+        let row = row.unwrap();
+        let col = |name: &str| &row[headers.iter().position(|h| h == name).unwrap()];
+        let path = dir.join(format!("{}.toml", col("object")));
+        let config = Config::load(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+        config.validate().unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+        let prov = config.provenance.as_ref().expect("a tuned config carries its provenance");
+        assert_eq!(prov["object"].as_str(), Some(col("object")));
+        assert_eq!(prov["hand"].as_str(), Some(col("hand")));
+        let exported_default = col("exported_default") == "true";
+        assert_eq!(prov["exported_default"].as_bool(), Some(exported_default), "{}", path.display());
+        let tuned_test = prov["tuned_test_score"].as_float().unwrap();
+        assert!((tuned_test - col("tuned_test").parse::<f64>().unwrap()).abs() < 1e-12, "{}", path.display());
+        // A config the run exported differs from the defaults somewhere; a kept one is the defaults.
+        let kind = col("object").parse().unwrap();
+        let defaults = Config::for_object(Some(kind));
+        let same = config.two_finger == defaults.two_finger && config.suction == defaults.suction;
+        assert_eq!(same, exported_default, "{}", path.display());
+        types += 1;
+    }
+    assert_eq!(types, 9, "one row per object type");
+}
