@@ -8,9 +8,10 @@
 //!
 //! A rounded box is the union of three slabs (the inner box grown by the border radius along one
 //! axis), twelve edge cylinders and eight corner balls, and each has a closed-form ray intersection:
-//! the first hit over the 23 is exact. Cylinders keep parry's (exact) time of impact with the normal
-//! of the nearest surface at the hit (parry's is up to 20 degrees off near a cap's rim). Compounds
-//! holding either are cast part by part; every other shape goes to parry, whose cuboids, balls and
+//! the first hit over the 23 is exact. A cylinder is the intersection of a slab and an infinite
+//! cylinder, also cast in closed form: parry's cast reported a hit 4 mm beyond a cap's rim for a ray
+//! that misses (and normals up to 20 degrees off near a rim). Compounds holding either are cast part
+//! by part; every other shape goes to parry, whose cuboids, balls and
 //! capsules are exact (the tests check them against closed forms too).
 //!
 //! Convex hulls are not: parry 0.31 casts onto them with the same GJK iteration, which on the
@@ -42,14 +43,9 @@ pub fn cast_ray_and_get_normal(
             return Some(RayIntersection::new(t, pose.rotation * n, FeatureId::Unknown));
         }
         if let Some(cyl) = shape.as_cylinder() {
-            // parry's time of impact is exact here, its normal is not (near the rim of a cap it can be
-            // 20 degrees off): take the normal of the nearest surface at the hit point.
-            let mut hit = shape.cast_ray_and_get_normal(pose, ray, max_toi, solid)?;
-            if hit.time_of_impact > 0.0 {
-                let p = pose.inverse_transform_point(ray.point_at(hit.time_of_impact));
-                hit.normal = pose.rotation * cylinder_normal(cyl.half_height, cyl.radius, p);
-            }
-            return Some(hit);
+            let local = ray.inverse_transform_by(pose);
+            let (t, n) = cylinder_cast(cyl.half_height, cyl.radius, &local, max_toi)?;
+            return Some(RayIntersection::new(t, pose.rotation * n, FeatureId::Unknown));
         }
         if let Some(c) = shape.as_compound() {
             if holds(shape, |s| s.as_round_cuboid().is_some() || s.as_cylinder().is_some()) {
@@ -73,7 +69,7 @@ pub fn cast_ray_and_get_normal(
 /// [`cast_ray_and_get_normal`] without the normal (parry's times of impact are exact but for the
 /// rounded box).
 pub fn cast_ray(shape: &dyn Shape, pose: &Pose, ray: &Ray, max_toi: f32, solid: bool) -> Option<f32> {
-    if solid && holds(shape, |s| s.as_round_cuboid().is_some()) {
+    if solid && holds(shape, |s| s.as_round_cuboid().is_some() || s.as_cylinder().is_some()) {
         return cast_ray_and_get_normal(shape, pose, ray, max_toi, solid).map(|h| h.time_of_impact);
     }
     shape.cast_ray(pose, ray, max_toi, solid)
@@ -84,17 +80,53 @@ fn holds(shape: &dyn Shape, is: impl Fn(&dyn Shape) -> bool) -> bool {
     is(shape) || shape.as_compound().is_some_and(|c| c.shapes().iter().any(|(_, s)| is(s.as_ref())))
 }
 
-/// Outward normal of the surface nearest to `p` on the cylinder along local y (half height `hh`,
-/// radius `r`): the cap's axis or the side's radial direction, whichever surface is nearer.
-fn cylinder_normal(hh: f32, r: f32, p: Vector) -> Vector {
-    let radial = Vector::new(p.x, 0.0, p.z);
-    let rho = radial.length();
-    let (to_cap, to_side) = (hh - p.y.abs(), r - rho);
-    if to_cap <= to_side || rho < 1e-9 {
-        Vector::Y * p.y.signum()
-    } else {
-        radial / rho
+/// First entry `t >= 0` of `ray` (local frame) into the solid cylinder along local y (half height
+/// `hh`, radius `r`) within `max_toi`, and the outward normal there (zero for a ray starting inside,
+/// at 0). The cylinder is the intersection of the slab `|y| <= hh` and the infinite cylinder
+/// `x^2 + z^2 <= r^2`: the ray enters it at the later of its two entries, if before the earlier exit.
+fn cylinder_cast(hh: f32, r: f32, ray: &Ray, max_toi: f32) -> Option<(f32, Vector)> {
+    let (o, d) = (ray.origin, ray.dir);
+    let inside_radially = o.x * o.x + o.z * o.z <= r * r;
+    if o.y.abs() <= hh && inside_radially {
+        return Some((0.0, Vector::ZERO));
     }
+    // The slab between the caps.
+    let (slab_in, slab_out) = if d.y.abs() < 1e-12 {
+        if o.y.abs() > hh {
+            return None;
+        }
+        (f32::NEG_INFINITY, f32::INFINITY)
+    } else {
+        let (t1, t2) = ((-hh - o.y) / d.y, (hh - o.y) / d.y);
+        (t1.min(t2), t1.max(t2))
+    };
+    // The infinite cylinder around the axis.
+    let a = d.x * d.x + d.z * d.z;
+    let (side_in, side_out) = if a < 1e-12 {
+        if !inside_radially {
+            return None;
+        }
+        (f32::NEG_INFINITY, f32::INFINITY)
+    } else {
+        let b = o.x * d.x + o.z * d.z;
+        let disc = b * b - a * (o.x * o.x + o.z * o.z - r * r);
+        if disc < 0.0 {
+            return None;
+        }
+        let q = disc.sqrt();
+        ((-b - q) / a, (-b + q) / a)
+    };
+    let (enter, exit) = (slab_in.max(side_in), slab_out.min(side_out));
+    if enter > exit || enter < 0.0 || enter > max_toi {
+        return None;
+    }
+    let normal = if slab_in >= side_in {
+        Vector::Y * -d.y.signum()
+    } else {
+        let p = o + d * enter;
+        Vector::new(p.x, 0.0, p.z).normalize_or_zero()
+    };
+    Some((enter, normal))
 }
 
 /// Signed distance from `p` to the box of half extents `h` grown by `r` (negative inside), and its
@@ -381,6 +413,57 @@ mod tests {
             (Pose::translation(0.0, 0.0, 0.12), SharedShape::cuboid(0.01, 0.01, 0.01)),
         ]);
         assert!(worst_face_error(compound.as_ref(), 0.025, (0.025, 0.085), 0.05) < 2e-6);
+    }
+
+    /// Whether `p` (local frame) lies in the solid cylinder along y grown by `eps`.
+    fn in_cylinder(hh: f32, r: f32, p: Vector, eps: f32) -> bool {
+        p.y.abs() <= hh + eps && (p.x * p.x + p.z * p.z).sqrt() <= r + eps
+    }
+
+    proptest::proptest! {
+        /// A hit lies on the cylinder's surface with the outward normal of the face it is on, and
+        /// nothing of the ray before it is inside; a miss passes outside all along (dense samples).
+        #[test]
+        fn cylinder_casts_are_exact(
+            ox in -0.08f32..0.08, oy in -0.08f32..0.08, oz in -0.08f32..0.08,
+            tx in -0.04f32..0.04, ty in -0.06f32..0.06, tz in -0.04f32..0.04,
+        ) {
+            let (hh, r) = (0.05f32, 0.03f32);
+            let o = Vector::new(ox, oy, oz);
+            proptest::prop_assume!(!in_cylinder(hh, r, o, 1e-4));
+            let d = (Vector::new(tx, ty, tz) - o).normalize();
+            let ray = Ray::new(o, d);
+            let hit = cylinder_cast(hh, r, &ray, 1.0);
+            let first_inside = (0..20_000).map(|k| k as f32 * 1e-5).find(|&t| in_cylinder(hh, r, o + d * t, -1e-5));
+            match hit {
+                Some((t, n)) => {
+                    let p = o + d * t;
+                    let on_cap = (p.y.abs() - hh).abs() < 1e-5 && (p.x * p.x + p.z * p.z).sqrt() <= r + 1e-5;
+                    let on_side = ((p.x * p.x + p.z * p.z).sqrt() - r).abs() < 1e-5 && p.y.abs() <= hh + 1e-5;
+                    proptest::prop_assert!(on_cap || on_side, "hit {:?} off the surface", p);
+                    proptest::prop_assert!(n.dot(d) <= 1e-6, "normal {:?} faces along the ray", n);
+                    if let Some(ti) = first_inside {
+                        proptest::prop_assert!(ti >= t - 2e-5, "inside at {} before the hit at {}", ti, t);
+                    }
+                }
+                None => proptest::prop_assert!(first_inside.is_none(), "missed, inside at {:?}", first_inside),
+            }
+        }
+    }
+
+    #[test]
+    fn parrys_phantom_cylinder_hit_is_a_miss() {
+        // A ray that passes 4 mm beyond a cap's rim (found by the renderer's culling test): parry's
+        // cast reports a hit at 0.7737 whose point lies outside the cylinder.
+        let scene = crate::sim::scene::Scene::new().with_lying_cylinder(3, [-0.1, 0.0], 0.03, 0.2, 45.0);
+        let body = &scene.bodies[0];
+        let ray = Ray::new(Vector::new(-0.14675312, 0.28593108, 0.8), Vector::new(-0.06260766, -0.3021776, -1.0));
+        assert!(cast_ray_and_get_normal(body.shape.as_ref(), &body.pose, &ray, 100.0, true).is_none());
+        assert!(cast_ray(body.shape.as_ref(), &body.pose, &ray, 100.0, true).is_none());
+        // A ray straight down onto its top hits at the camera height minus the diameter.
+        let down = Ray::new(Vector::new(-0.1, 0.0, 0.8), Vector::NEG_Z);
+        let hit = cast_ray_and_get_normal(body.shape.as_ref(), &body.pose, &down, 100.0, true).unwrap();
+        assert!((hit.time_of_impact - 0.74).abs() < 1e-6 && (hit.normal - Vector::Z).length() < 1e-5);
     }
 
     #[test]
