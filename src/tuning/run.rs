@@ -508,8 +508,10 @@ fn run_hand<P: HandOps>(
     let default_select = evaluate(&select, &base.clone().wrap(), &opts.eval, true)?.score;
     // The default's tuning-scene metrics are reported below as well: evaluated once.
     let d_tune = evaluate(&tune_scenes, &base.clone().wrap(), &opts.eval, true)?;
-    // Screening: the best few trials that beat the default on the selection scenes.
-    let mut candidates = Vec::new();
+    // Screening: the best few trials that beat the default on the selection scenes. Their scores
+    // (confirmed below) and their trial ids and parameters, index for index.
+    let mut scores: Vec<ExportScores> = Vec::new();
+    let mut candidates: Vec<(u64, P)> = Vec::new();
     for t in complete.iter().take(EXPORT_CANDIDATES) {
         let p = apply(&base, &t.params)?;
         let hp = p.clone().wrap();
@@ -518,17 +520,15 @@ fn run_hand<P: HandOps>(
         }
         let select_score = evaluate(&select, &hp, &opts.eval, true)?.score;
         if select_score > default_select {
-            candidates.push((
-                ExportScores { tune: t.value().unwrap(), select: select_score, better: 0, worse: 0 },
-                t.id,
-                p,
-            ));
+            scores.push(ExportScores { tune: t.value().unwrap(), select: select_score, better: 0, worse: 0 });
+            candidates.push((t.id, p));
         }
     }
     // Confirmation on fresh observations of the selection piles, made only when a candidate survived.
     let default_scores = ExportScores { tune: d_tune.score, select: default_select, better: 0, worse: 0 };
-    let mut scores: Vec<ExportScores> = candidates.iter().map(|c| c.0).collect();
-    if !candidates.is_empty() {
+    let chosen = if candidates.is_empty() {
+        None
+    } else {
         let frames: Vec<Vec<EvalScene>> = select
             .par_iter()
             .zip(&select_idx)
@@ -544,13 +544,11 @@ fn run_hand<P: HandOps>(
         let piles: Vec<usize> = frames.iter().map(Vec::len).collect();
         let frames: Vec<EvalScene> = frames.into_iter().flatten().collect();
         let d_piles = pile_scores(&evaluate(&frames, &base.clone().wrap(), &opts.eval, true)?.per_scene, &piles);
-        let params: Vec<&P> = candidates.iter().map(|c| &c.2).collect();
         confirm_lazily(default_scores, &mut scores, tune_idx.len(), select_idx.len(), |i| {
-            let m = evaluate(&frames, &params[i].clone().wrap(), &opts.eval, true)?;
+            let m = evaluate(&frames, &candidates[i].1.clone().wrap(), &opts.eval, true)?;
             Ok(paired_pile_counts(&d_piles, &pile_scores(&m.per_scene, &piles)))
-        })?;
-    }
-    let chosen = choose_export(default_scores, &scores, tune_idx.len(), select_idx.len());
+        })?
+    };
     // The exported config's score on the selection scenes (written to its provenance).
     let selection_score = chosen.map_or(default_select, |i| scores[i].select);
     // What the confirmation said of the exported trial, or of the best screened one it refused.
@@ -559,7 +557,7 @@ fn run_hand<P: HandOps>(
     let screened = scores.len();
     let (exported_default, tuned, tuned_id) = match chosen {
         Some(i) => {
-            let (_, id, p) = candidates.swap_remove(i);
+            let (id, p) = candidates.swap_remove(i);
             (false, p, Some(id))
         }
         None => (true, base.clone(), None),
