@@ -14,6 +14,7 @@ pub mod render;
 pub mod scene;
 pub mod sensor;
 pub mod shape_desc;
+pub mod sweep;
 
 pub use bin::{BinSpec, SettleSpec};
 pub use kind::{Hand, ObjectKind};

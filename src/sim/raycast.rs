@@ -18,9 +18,10 @@
 //! nuggets' and potatoes' hulls stops millimetres short of (or past) the surface on some rays and
 //! even reports hits for rays passing millimetres off the hull (its point containment test agrees
 //! with those phantom hits; the proofs are in the tests). [`cast_ray_and_get_normal`] still hands
-//! hulls to parry, as its other callers (the judge) expect; [`ConvexPlanes`] casts onto a placed
-//! hull exactly, in one pass over its facets' planes, for callers casting many rays at it (the
-//! renderer).
+//! hulls to parry; [`ConvexPlanes`] casts onto a placed hull exactly, in one pass over its facets'
+//! planes, for callers casting many rays at it (the renderer, and the judge's scene query, which
+//! builds them per hull at its first ray). Moving shapes (the judge's fingers) are cast exactly by
+//! [`crate::sim::sweep`].
 
 use parry3d::glamx::{BVec4A, Vec4};
 use parry3d::math::{Pose, Vector};

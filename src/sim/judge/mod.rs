@@ -23,7 +23,6 @@ mod two_finger;
 
 use parry3d::bounding_volume::BoundingVolume;
 use parry3d::math::Vector;
-use parry3d::query::contact;
 use serde::{Deserialize, Serialize};
 
 use crate::error::{Error, Result};
@@ -259,18 +258,13 @@ pub(crate) fn resting_loads(q: &SceneQuery, index: usize, p: &JudgeParams) -> Ve
         if j == index || other.id == ENVIRONMENT || other.id == target.id {
             continue;
         }
-        match contact(&target.pose, target.shape.as_ref(), &other.pose, other.shape.as_ref(), touch) {
-            Ok(Some(c)) => {
-                // normal1 points from the target toward the neighbour (world frame).
-                if c.normal1.dot(UP) >= cos_limit {
-                    loads.push(load(j, c.point1));
-                } else {
-                    side_neighbours.push(j);
-                }
+        if let Some(c) = q.touching(index, j, touch) {
+            // The normal points from the target toward the neighbour (world frame).
+            if c.normal.dot(UP) >= cos_limit {
+                loads.push(load(j, c.point));
+            } else {
+                side_neighbours.push(j);
             }
-            Ok(None) => {}
-            // Pairs parry cannot put in contact are left to the lift test below.
-            Err(_) => {}
         }
     }
     if p.lift_height <= 0.0 {
@@ -301,12 +295,7 @@ fn other_supports(q: &SceneQuery, j: usize, lifted: u32, touch: f32, cos_limit: 
         .enumerate()
         .filter(|&(k, other)| k != j && other.id != lifted && other.id != body.id)
         .filter(|&(k, _)| reach.intersects(q.aabb(k)))
-        .filter_map(|(_, other)| {
-            match contact(&body.pose, body.shape.as_ref(), &other.pose, other.shape.as_ref(), touch) {
-                Ok(Some(c)) if -c.normal1.dot(UP) >= cos_limit => Some(c.point1),
-                _ => None,
-            }
-        })
+        .filter_map(|(k, _)| q.touching(j, k, touch).filter(|c| -c.normal.dot(UP) >= cos_limit).map(|c| c.point))
         .collect()
 }
 

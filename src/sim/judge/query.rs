@@ -2,15 +2,21 @@
 //! shape meets, and the mass / centre of mass of a body.
 //!
 //! Everything is in the world frame. Bodies are pre-filtered by their AABBs so that a query on a pile
-//! of a few dozen objects stays cheap (a judge call is a few hundred such queries).
+//! of a few dozen objects stays cheap (a judge call is a few hundred such queries). Shapes made of
+//! convex parts the [`sweep`] module knows (all the scenes' shapes) are cast and touched exactly
+//! there; parry's GJK answers for the rest, and is millimetres off on a share of them (see
+//! [`sweep`]).
+
+use std::cell::OnceCell;
 
 use parry3d::bounding_volume::{Aabb, BoundingVolume};
 use parry3d::math::{Pose, Vector};
-use parry3d::query::{cast_shapes, intersection_test, Ray, RayCast, ShapeCastOptions};
+use parry3d::query::{cast_shapes, contact, intersection_test, Ray, RayCast, ShapeCastOptions};
 use parry3d::shape::Shape;
 
-use crate::sim::raycast;
+use crate::sim::raycast::{self, ConvexPlanes};
 use crate::sim::scene::{Body, Scene};
+use crate::sim::sweep::{self, Flat, Rounded};
 
 /// Where a ray or a moving shape first meets a body.
 #[derive(Clone, Copy, Debug)]
@@ -31,12 +37,28 @@ pub(crate) struct Hit {
 pub(crate) struct SceneQuery<'a> {
     pub scene: &'a Scene,
     aabbs: Vec<Aabb>,
+    /// Each body's convex parts placed in the world, `None` for a shape [`sweep`] does not know.
+    parts: Vec<Option<Vec<Rounded>>>,
+    /// The facet planes of the bodies that are convex hulls, built at their first ray: parry's ray
+    /// casts onto hulls are millimetres off (see [`raycast`]).
+    hull_planes: Vec<OnceCell<Option<ConvexPlanes>>>,
+}
+
+/// Two bodies' nearest points, from the first toward the second (see [`SceneQuery::touching`]).
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct Touch {
+    /// The first body's surface point nearest the second (deepest into it when they overlap).
+    pub point: Vector,
+    /// Unit direction from the first body toward the second.
+    pub normal: Vector,
 }
 
 impl<'a> SceneQuery<'a> {
     pub fn new(scene: &'a Scene) -> SceneQuery<'a> {
         let aabbs = scene.bodies.iter().map(|b| b.shape.compute_aabb(&b.pose)).collect();
-        SceneQuery { scene, aabbs }
+        let parts = scene.bodies.iter().map(|b| sweep::convex_parts(b.shape.as_ref(), &b.pose)).collect();
+        let hull_planes = scene.bodies.iter().map(|_| OnceCell::new()).collect();
+        SceneQuery { scene, aabbs, parts, hull_planes }
     }
 
     /// The body at `index`.
@@ -54,16 +76,17 @@ impl<'a> SceneQuery<'a> {
             if self.aabbs[i].cast_local_ray(&ray, limit, true).is_none() {
                 continue;
             }
-            if let Some(inter) = raycast::cast_ray_and_get_normal(body.shape.as_ref(), &body.pose, &ray, limit, true) {
-                if best.is_none_or(|h| inter.time_of_impact < h.toi) {
-                    best = Some(Hit {
-                        index: i,
-                        id: body.id,
-                        toi: inter.time_of_impact,
-                        point: ray.point_at(inter.time_of_impact),
-                        normal: inter.normal,
-                    });
-                }
+            let planes = body
+                .shape
+                .as_convex_polyhedron()
+                .and_then(|poly| self.hull_planes[i].get_or_init(|| ConvexPlanes::new(poly, &body.pose)).as_ref());
+            let hit = match planes {
+                Some(planes) => planes.cast(&ray, limit),
+                None => raycast::cast_ray_and_get_normal(body.shape.as_ref(), &body.pose, &ray, limit, true)
+                    .map(|inter| (inter.time_of_impact, inter.normal)),
+            };
+            if let Some((toi, normal)) = hit.filter(|(toi, _)| best.is_none_or(|h| *toi < h.toi)) {
+                best = Some(Hit { index: i, id: body.id, toi, point: ray.point_at(toi), normal });
             }
         }
         best
@@ -89,10 +112,20 @@ impl<'a> SceneQuery<'a> {
         let end = shape.compute_aabb(&Pose::from_parts(pose.translation + dir * max_dist, pose.rotation));
         let swept = start.merged(&end);
         let options = ShapeCastOptions::with_max_time_of_impact(max_dist);
+        let moving = sweep::convex_parts(shape, pose);
         let mut best: Option<Hit> = None;
         for (i, body) in self.scene.bodies.iter().enumerate() {
             if skip(i) || !swept.intersects(&self.aabbs[i]) {
                 continue;
+            }
+            if let (Some(moving), Some(fixed)) = (&moving, &self.parts[i]) {
+                let limit = best.map_or(max_dist, |b| b.toi);
+                if let Ok(hit) = first_contact(moving, dir, fixed, limit) {
+                    if let Some(s) = hit.filter(|s| best.is_none_or(|b| s.toi < b.toi)) {
+                        best = Some(Hit { index: i, id: body.id, toi: s.toi, point: s.point, normal: s.normal });
+                    }
+                    continue;
+                }
             }
             let hit = match cast_shapes(pose, dir, shape, &body.pose, Vector::ZERO, body.shape.as_ref(), options) {
                 Ok(Some(h)) => {
@@ -130,14 +163,77 @@ impl<'a> SceneQuery<'a> {
     }
 
     /// Whether `shape` at `pose` overlaps any body (other than the skipped ones); returns the first.
+    /// Touching counts as overlapping.
     pub fn overlapping(&self, shape: &dyn Shape, pose: &Pose, skip: impl Fn(usize) -> bool) -> Option<usize> {
         let aabb = shape.compute_aabb(pose);
+        let parts = sweep::convex_parts(shape, pose);
         self.scene.bodies.iter().enumerate().position(|(i, body)| {
             !skip(i)
                 && aabb.intersects(&self.aabbs[i])
-                && intersection_test(pose, shape, &body.pose, body.shape.as_ref()).is_ok_and(|i| i.intersecting)
+                && match (&parts, &self.parts[i]) {
+                    (Some(a), Some(b)) if let Ok(c) = nearest(a, b, 0.0) => c.is_some_and(|c| c.distance <= 0.0),
+                    _ => intersection_test(pose, shape, &body.pose, body.shape.as_ref()).is_ok_and(|i| i.intersecting),
+                }
         })
     }
+
+    /// Bodies `i` and `j` when their surfaces are at most `touch` apart (or overlap): body `i`'s
+    /// point nearest `j` and the direction toward `j`.
+    pub fn touching(&self, i: usize, j: usize, touch: f32) -> Option<Touch> {
+        if !self.aabbs[i].loosened(touch).intersects(&self.aabbs[j]) {
+            return None;
+        }
+        match (&self.parts[i], &self.parts[j]) {
+            (Some(a), Some(b)) if let Ok(c) = nearest(a, b, touch) => {
+                c.filter(|c| c.distance <= touch).map(|c| Touch { point: c.point_a, normal: c.normal })
+            }
+            _ => {
+                let (a, b) = (self.body(i), self.body(j));
+                // Pairs parry cannot put in contact count as not touching.
+                contact(&a.pose, a.shape.as_ref(), &b.pose, b.shape.as_ref(), touch)
+                    .ok()
+                    .flatten()
+                    .map(|c| Touch { point: c.point1, normal: c.normal1 })
+            }
+        }
+    }
+}
+
+/// The first contact of a body's `moving` parts, translated along the unit `dir`, with another
+/// body's `fixed` parts within `max_toi`.
+fn first_contact(
+    moving: &[Rounded],
+    dir: Vector,
+    fixed: &[Rounded],
+    max_toi: f32,
+) -> Result<Option<sweep::Sweep>, Flat> {
+    let mut best: Option<sweep::Sweep> = None;
+    for m in moving {
+        for f in fixed {
+            let limit = best.map_or(max_toi, |b| b.toi);
+            if let Some(s) = sweep::cast(m, dir, f, limit)? {
+                if best.is_none_or(|b| s.toi < b.toi) {
+                    best = Some(s);
+                }
+            }
+        }
+    }
+    Ok(best)
+}
+
+/// The nearest pair of parts of two bodies (`a`'s part first), among those whose boxes come within
+/// `margin`; `None` when none do.
+fn nearest(a: &[Rounded], b: &[Rounded], margin: f32) -> Result<Option<sweep::Closest>, Flat> {
+    let mut best: Option<sweep::Closest> = None;
+    for pa in a {
+        for pb in b.iter().filter(|pb| pa.boxes_within(pb, margin)) {
+            let c = sweep::closest(pa, pb)?;
+            if best.is_none_or(|b| c.distance < b.distance) {
+                best = Some(c);
+            }
+        }
+    }
+    Ok(best)
 }
 
 /// Mass (kg) and world centre of mass of a body: from its [`crate::sim::ObjectProps`] when it has them,

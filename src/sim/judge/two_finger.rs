@@ -9,7 +9,8 @@
 //!
 //! The checks, in the order a real pick meets them:
 //! 1. closing: each finger is swept toward the other along the closing line over the whole opening;
-//!    the first body each meets is its contact (point and true outward normal from parry's shape cast).
+//!    the first body each meets is its contact (point and true outward normal, cast exactly by
+//!    [`crate::sim::sweep`]).
 //!    No contact: `Missed`; the floor or a wall: `GraspedFloor`; two bodies: `TwoObjects`.
 //! 2. descent: each finger is swept from the camera plane down the approach to the tip depth; hitting
 //!    the gripped object itself means it does not fit the opening (`TooWide`), hitting anything else
