@@ -55,6 +55,11 @@ impl Rounded {
         Rounded { points, radius, mins: lo - Vector::splat(radius), maxs: hi + Vector::splat(radius) }
     }
 
+    /// The mean of its points.
+    pub fn centroid(&self) -> Vector {
+        self.points.iter().copied().sum::<Vector>() / self.points.len().max(1) as f32
+    }
+
     /// This part translated by `shift`.
     pub fn translated(&self, shift: Vector) -> Rounded {
         Rounded {
@@ -137,6 +142,14 @@ pub fn cast(moving: &Rounded, dir: Vector, fixed: &Rounded, max_toi: f32) -> Res
     if !(swept_lo.cmple(fixed.maxs).all() && swept_hi.cmpge(fixed.mins).all()) {
         return Ok(None);
     }
+    // The quickhull below is the cost; most pairs a scene query offers pass beside each other,
+    // which a separating axis across the path shows (it stays separating as the part moves).
+    let across = fixed.centroid() - moving.centroid();
+    if let Some(u) = (across - dir * across.dot(dir)).try_normalize() {
+        if gap_along(moving, fixed, u) > 0.0 {
+            return Ok(None);
+        }
+    }
     let diff = Difference::new(moving, fixed).ok_or(Flat)?;
     let Some((toi, on_core, normal)) = diff.cast(dir, max_toi) else { return Ok(None) };
     if toi == 0.0 {
@@ -162,6 +175,27 @@ pub struct Closest {
     /// Unit direction from `a` toward `b`: the outward normal of `a` at `point_a`, the direction
     /// in which `b` moves away from `a` the fastest.
     pub normal: Vector,
+}
+
+/// The nearest points of parts `a` and `b` when they are at most `margin` apart (or overlap),
+/// else `None`: a quick separating axis spares the hull of pairs clearly farther apart.
+pub fn closest_within(a: &Rounded, b: &Rounded, margin: f32) -> Result<Option<Closest>, Flat> {
+    if let Some(u) = (b.centroid() - a.centroid()).try_normalize() {
+        if gap_along(a, b, u) > margin {
+            return Ok(None);
+        }
+    }
+    closest(a, b).map(|c| (c.distance <= margin).then_some(c))
+}
+
+/// How far apart the parts' projections onto the unit `u` are, radii included: a lower bound on
+/// their distance when positive.
+fn gap_along(a: &Rounded, b: &Rounded, u: Vector) -> f32 {
+    let span = |p: &Rounded| {
+        p.points.iter().map(|x| x.dot(u)).fold((f32::INFINITY, f32::NEG_INFINITY), |(lo, hi), x| (lo.min(x), hi.max(x)))
+    };
+    let ((a_lo, a_hi), (b_lo, b_hi)) = (span(a), span(b));
+    (b_lo - a_hi).max(a_lo - b_hi) - a.radius - b.radius
 }
 
 /// The nearest points of parts `a` and `b` (see [`Flat`] for the error).

@@ -171,7 +171,7 @@ impl<'a> SceneQuery<'a> {
             !skip(i)
                 && aabb.intersects(&self.aabbs[i])
                 && match (&parts, &self.parts[i]) {
-                    (Some(a), Some(b)) if let Ok(c) = nearest(a, b, 0.0) => c.is_some_and(|c| c.distance <= 0.0),
+                    (Some(a), Some(b)) if let Ok(c) = nearest(a, b, 0.0) => c.is_some(),
                     _ => intersection_test(pose, shape, &body.pose, body.shape.as_ref()).is_ok_and(|i| i.intersecting),
                 }
         })
@@ -185,7 +185,7 @@ impl<'a> SceneQuery<'a> {
         }
         match (&self.parts[i], &self.parts[j]) {
             (Some(a), Some(b)) if let Ok(c) = nearest(a, b, touch) => {
-                c.filter(|c| c.distance <= touch).map(|c| Touch { point: c.point_a, normal: c.normal })
+                c.map(|c| Touch { point: c.point_a, normal: c.normal })
             }
             _ => {
                 let (a, b) = (self.body(i), self.body(j));
@@ -221,15 +221,16 @@ fn first_contact(
     Ok(best)
 }
 
-/// The nearest pair of parts of two bodies (`a`'s part first), among those whose boxes come within
-/// `margin`; `None` when none do.
+/// The nearest pair of parts of two bodies (`a`'s part first), among those at most `margin` apart;
+/// `None` when none are.
 fn nearest(a: &[Rounded], b: &[Rounded], margin: f32) -> Result<Option<sweep::Closest>, Flat> {
     let mut best: Option<sweep::Closest> = None;
     for pa in a {
         for pb in b.iter().filter(|pb| pa.boxes_within(pb, margin)) {
-            let c = sweep::closest(pa, pb)?;
-            if best.is_none_or(|b| c.distance < b.distance) {
-                best = Some(c);
+            if let Some(c) = sweep::closest_within(pa, pb, margin)? {
+                if best.is_none_or(|b| c.distance < b.distance) {
+                    best = Some(c);
+                }
             }
         }
     }
