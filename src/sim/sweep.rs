@@ -135,7 +135,7 @@ pub struct Sweep {
 }
 
 /// The first contact of `moving`, translated along the unit `dir`, with `fixed` within `max_toi`:
-/// `Ok(None)` for none, `Err(())` for a pair of flat parts (not two segments) this cannot cast.
+/// `Ok(None)` for none, `Err(Flat)` for a pair of flat parts (not two segments) this cannot cast.
 pub fn cast(moving: &Rounded, dir: Vector, fixed: &Rounded, max_toi: f32) -> Result<Option<Sweep>, Flat> {
     let swept_lo = moving.mins.min(moving.mins + dir * max_toi);
     let swept_hi = moving.maxs.max(moving.maxs + dir * max_toi);
@@ -152,10 +152,9 @@ pub fn cast(moving: &Rounded, dir: Vector, fixed: &Rounded, max_toi: f32) -> Res
     }
     let diff = Difference::new(moving, fixed).ok_or(Flat)?;
     let Some((toi, on_core, normal)) = diff.cast(dir, max_toi) else { return Ok(None) };
-    if toi == 0.0 {
-        return Ok(Some(Sweep { toi, point: diff.fixed_point(&on_core, fixed, Vector::ZERO), normal: -dir }));
-    }
-    Ok(Some(Sweep { toi, point: diff.fixed_point(&on_core, fixed, normal), normal }))
+    // At the start of an overlap the normal is `-dir`, not the fixed part's: its core point stands.
+    let outward = if toi == 0.0 { Vector::ZERO } else { normal };
+    Ok(Some(Sweep { toi, point: diff.fixed_point(&on_core, fixed, outward), normal }))
 }
 
 /// Two parts whose difference is flat but not that of two segments (two coplanar polygons): no
@@ -207,7 +206,7 @@ pub fn closest(a: &Rounded, b: &Rounded) -> Result<Closest, Flat> {
     // c = b - a for the nearest pair of core points; from inside, b leaves a the other way. Cores
     // that touch (a box resting on another) have no direction between them: the facet plane the
     // origin is farthest outside of (least inside) gives it, as a separating axis.
-    let toward = if len < 1e-6 {
+    let normal = if len < 1e-6 {
         diff.normals.iter().zip(&diff.offsets).max_by(|a, b| (-a.1).total_cmp(&-b.1)).map_or(Vector::Z, |(n, _)| -*n)
     } else if inside {
         -c / len
@@ -215,7 +214,6 @@ pub fn closest(a: &Rounded, b: &Rounded) -> Result<Closest, Flat> {
         c / len
     };
     let distance = if inside { -len - diff.radius } else { len - diff.radius };
-    let normal = toward;
     let on_a = core.combine(&diff.pairs, |_, j| a.points[j]);
     Ok(Closest { distance, point_a: on_a + normal * a.radius, normal })
 }
@@ -548,7 +546,8 @@ fn entry_within(from: Vector, along: Vector, r: f32) -> Option<f32> {
 
 /// Barycentric weights of `p` (assumed on the triangle's plane) when it lies inside the triangle,
 /// or outside by a rounding (a millionth of the weights): a point on a diagonal between two
-/// coplanar triangles must not fall between them (their diagonal has no cylinder).
+/// coplanar triangles must not fall between them (the diagonal's cylinder holds no surface, see
+/// `Difference::wedges`).
 fn barycentric_inside(p: Vector, [a, b, c]: [Vector; 3]) -> Option<[f32; 3]> {
     let (v0, v1, v2) = (b - a, c - a, p - a);
     let (d00, d01, d11, d20, d21) = (v0.dot(v0), v0.dot(v1), v1.dot(v1), v2.dot(v0), v2.dot(v1));
