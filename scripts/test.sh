@@ -10,7 +10,9 @@ export CARGO_TERM_COLOR="${CARGO_TERM_COLOR:-never}"
 cargo test --workspace --all-targets --locked
 cargo test --workspace --doc --locked
 
-# Python: the extension shares target/ (same dev profile), so only pyo3 and the bindings compile anew.
+# Python: the bindings are a workspace member built with the same features and dev profile, so
+# `maturin develop` reuses every dependency the Rust tests built; only pyo3, numpy and the bindings
+# compile again (maturin's PYO3_* variables differ from a plain cargo build's).
 venv="$root/python/.venv"
 [ -x "$venv/bin/python" ] || python3 -m venv "$venv"
 # optuna, scipy and matplotlib: for the quick run of python/bench/compare_tuners.py (skipped without them).
