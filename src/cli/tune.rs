@@ -209,5 +209,13 @@ fn print_summary(s: &TuneSummary, out: &std::path::Path) {
         s.scene_evals_unraced,
         selection_note(s)
     );
-    println!("  config: {}  reports: {}", s.config, out.display());
+    println!(
+        "  {:.0} s (scenes {:.0}, search {:.0}, export {:.0})  config: {}  reports: {}",
+        s.seconds_scenes + s.seconds_search + s.seconds_export,
+        s.seconds_scenes,
+        s.seconds_search,
+        s.seconds_export,
+        s.config,
+        out.display()
+    );
 }

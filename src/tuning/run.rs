@@ -16,6 +16,7 @@
 use std::ops::ControlFlow;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::Instant;
 
 use grasptune_tuner::{
     param_importance, sampler_by_name, sign_test_p_value, split_scenes, Budget, CsvObserver, Direction, FinishedTrial,
@@ -128,7 +129,8 @@ pub struct TuneSummary {
     /// on fresh observations of them).
     pub screened: usize,
     /// Selection piles on which the exported config (when the default is exported: the best
-    /// screened trial, if any) beat the default on the fresh observations.
+    /// screened trial, if any) beat the default on the fresh observations. Confirmation is raced:
+    /// a refused trial's counts cover the piles judged until it could no longer pass.
     pub confirm_piles_better: usize,
     /// Selection piles on which it lost to the default there.
     pub confirm_piles_worse: usize,
@@ -141,6 +143,12 @@ pub struct TuneSummary {
     pub exported_default: bool,
     /// The exported config file.
     pub config: String,
+    /// Wall time spent making (or loading) the scenes (s).
+    pub seconds_scenes: f64,
+    /// Wall time of the study's trials (s).
+    pub seconds_search: f64,
+    /// Wall time of choosing the exported config and scoring it on the test scenes (s).
+    pub seconds_export: f64,
 }
 
 /// Progress events for a front end's progress bar.
@@ -286,6 +294,7 @@ pub fn run_tune(opts: &TuneOptions, progress: ProgressFn) -> Result<TuneSummary>
         SceneSource::Dataset(_) => 0,
     };
     let stop = AtomicBool::new(false);
+    let started = Instant::now();
     let set = build_scenes(&opts.source, &opts.eval, &|done| {
         if progress(TuneProgress::Scenes { done, total }).is_break() {
             stop.store(true, Ordering::Relaxed);
@@ -294,9 +303,10 @@ pub fn run_tune(opts: &TuneOptions, progress: ProgressFn) -> Result<TuneSummary>
     if stop.load(Ordering::Relaxed) {
         return Err(stopped(&opts.out));
     }
+    let scenes_seconds = started.elapsed().as_secs_f64();
     match opts.hand.unwrap_or(set.hand) {
-        Hand::TwoFinger => run_hand::<TwoFingerParams>(opts, &set, &journal, progress),
-        Hand::Suction => run_hand::<SuctionParams>(opts, &set, &journal, progress),
+        Hand::TwoFinger => run_hand::<TwoFingerParams>(opts, &set, &journal, scenes_seconds, progress),
+        Hand::Suction => run_hand::<SuctionParams>(opts, &set, &journal, scenes_seconds, progress),
     }
 }
 
@@ -396,6 +406,41 @@ fn confirm_lazily(
     Ok(choose_export(default, candidates, n_tune, n_select))
 }
 
+/// Piles judged at a time while confirming a candidate: each block is one parallel evaluation, and
+/// after each the confirmation stops if the candidate can no longer pass.
+const CONFIRMATION_BLOCK: usize = 8;
+
+/// Whether a candidate that has won `better` and lost `worse` piles could still pass the sign test of
+/// [`choose_export`] if it won every one of the `remaining` piles (more wins and fewer losses only
+/// lower the p-value, so this is its best case).
+fn can_still_pass(better: usize, worse: usize, remaining: usize) -> bool {
+    let best = better + remaining;
+    best > worse && sign_test_p_value(best, worse) <= SELECTION_ALPHA
+}
+
+/// A candidate's (piles won, piles lost) over `n_piles` piles, judged `block` piles at a time by
+/// `judge(range)`, stopping as soon as [`can_still_pass`] says the rest cannot make it pass: racing,
+/// as the study's trials are raced, applied to the confirmation. The verdict of [`choose_export`] is
+/// the same as with every pile judged; a stopped candidate's counts are those of the piles judged.
+fn race_piles(
+    n_piles: usize,
+    block: usize,
+    mut judge: impl FnMut(std::ops::Range<usize>) -> Result<(usize, usize)>,
+) -> Result<(usize, usize)> {
+    let (mut better, mut worse) = (0, 0);
+    let mut start = 0;
+    while start < n_piles {
+        let end = (start + block.max(1)).min(n_piles);
+        let (b, w) = judge(start..end)?;
+        (better, worse) = (better + b, worse + w);
+        start = end;
+        if !can_still_pass(better, worse, n_piles - start) {
+            break;
+        }
+    }
+    Ok((better, worse))
+}
+
 /// The candidate with the best pooled score (the earlier on ties), if any.
 fn best_pooled(candidates: &[ExportScores], n_tune: usize, n_select: usize) -> Option<usize> {
     let pooled = |i: usize| pooled_score(&candidates[i], n_tune, n_select);
@@ -460,6 +505,7 @@ fn run_hand<P: HandOps>(
     opts: &TuneOptions,
     set: &SceneSet,
     journal: &Path,
+    scenes_seconds: f64,
     progress: ProgressFn,
 ) -> Result<TuneSummary> {
     let tuner_err = |e: grasptune_tuner::TunerError| Error::Usage(format!("tuner: {e}"));
@@ -487,10 +533,13 @@ fn run_hand<P: HandOps>(
     if let Some(n) = opts.max_scene_evals {
         budget = budget.with_max_scene_evals(n);
     }
+    let search_started = Instant::now();
     match study.optimize_racing(&objective, &tune_idx, &racing, budget, opts.jobs) {
         Err(TunerError::Stopped { .. }) => return Err(stopped(&opts.out)),
         r => r.map_err(tuner_err)?,
     }
+    let search_seconds = search_started.elapsed().as_secs_f64();
+    let export_started = Instant::now();
     if progress(TuneProgress::Reporting).is_break() {
         return Err(stopped(&opts.out));
     }
@@ -544,9 +593,19 @@ fn run_hand<P: HandOps>(
         let piles: Vec<usize> = frames.iter().map(Vec::len).collect();
         let frames: Vec<EvalScene> = frames.into_iter().flatten().collect();
         let d_piles = pile_scores(&evaluate(&frames, &base.clone().wrap(), &opts.eval, true)?.per_scene, &piles);
+        // Frame offsets of the piles: pile k's frames are frames[starts[k]..starts[k + 1]].
+        let starts: Vec<usize> = std::iter::once(0)
+            .chain(piles.iter().scan(0, |end, &n| {
+                *end += n;
+                Some(*end)
+            }))
+            .collect();
         confirm_lazily(default_scores, &mut scores, tune_idx.len(), select_idx.len(), |i| {
-            let m = evaluate(&frames, &candidates[i].1.clone().wrap(), &opts.eval, true)?;
-            Ok(paired_pile_counts(&d_piles, &pile_scores(&m.per_scene, &piles)))
+            let params = candidates[i].1.clone().wrap();
+            race_piles(piles.len(), CONFIRMATION_BLOCK, |block| {
+                let m = evaluate(&frames[starts[block.start]..starts[block.end]], &params, &opts.eval, true)?;
+                Ok(paired_pile_counts(&d_piles[block.clone()], &pile_scores(&m.per_scene, &piles[block])))
+            })
         })?
     };
     // The exported config's score on the selection scenes (written to its provenance).
@@ -617,6 +676,9 @@ fn run_hand<P: HandOps>(
         confirm_sign_p: sign_test_p_value(confirm_better, confirm_worse),
         exported_default,
         config: config_path.display().to_string(),
+        seconds_scenes: scenes_seconds,
+        seconds_search: search_seconds,
+        seconds_export: export_started.elapsed().as_secs_f64(),
     };
 
     write_config(&config_path, tuned, opts, &summary, tuned_id, [default_select, selection_score])?;
@@ -791,6 +853,48 @@ mod tests {
             detect_ms: Vec::new(),
             episode: None,
         }
+    }
+
+    proptest::proptest! {
+        /// Racing the confirmation passes exactly the candidates that judging every pile passes.
+        #[test]
+        fn raced_confirmation_passes_what_full_confirmation_passes(
+            outcomes in proptest::collection::vec(-1i8..=1, 0..60),
+            block in 1usize..12,
+        ) {
+            let count = |range: std::ops::Range<usize>| {
+                let o = &outcomes[range];
+                (o.iter().filter(|&&x| x > 0).count(), o.iter().filter(|&&x| x < 0).count())
+            };
+            let full = count(0..outcomes.len());
+            let mut judged = 0;
+            let raced = race_piles(outcomes.len(), block, |r| {
+                judged += r.len();
+                Ok(count(r))
+            })
+            .unwrap();
+            let passes = |(b, w): (usize, usize)| b > w && sign_test_p_value(b, w) <= SELECTION_ALPHA;
+            proptest::prop_assert_eq!(passes(raced), passes(full));
+            if passes(full) {
+                proptest::prop_assert_eq!(raced, full);
+                proptest::prop_assert_eq!(judged, outcomes.len());
+            }
+        }
+    }
+
+    #[test]
+    fn confirmation_stops_once_the_rest_cannot_make_a_candidate_pass() {
+        // Eight losses in the first block: winning all 12 piles left would give 12 / 8, p = 0.5.
+        let outcomes: Vec<i8> = [vec![-1; 8], vec![1; 12]].concat();
+        let mut calls = 0;
+        let (b, w) = race_piles(outcomes.len(), 8, |r| {
+            calls += 1;
+            let o = &outcomes[r];
+            Ok((o.iter().filter(|&&x| x > 0).count(), o.iter().filter(|&&x| x < 0).count()))
+        })
+        .unwrap();
+        assert_eq!((b, w, calls), (0, 8, 1));
+        assert!(can_still_pass(0, 0, 10) && !can_still_pass(0, 8, 12) && !can_still_pass(5, 5, 0));
     }
 
     #[test]
