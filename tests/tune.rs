@@ -285,6 +285,11 @@ fn shipped_tuned_configs_load_and_match_their_summary() {
         let row = row.unwrap();
         let col = |name: &str| &row[headers.iter().position(|h| h == name).unwrap()];
         let path = dir.join(format!("{}.toml", col("object")));
+        assert_eq!(
+            col("config"),
+            format!("reports/example/tuned/{}.toml", col("object")),
+            "the summary names the copy"
+        );
         let config = Config::load(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
         config.validate().unwrap_or_else(|e| panic!("{}: {e}", path.display()));
         let prov = config.provenance.as_ref().expect("a tuned config carries its provenance");
