@@ -145,7 +145,7 @@ pub struct TuneSummary {
     pub config: String,
     /// Wall time spent making (or loading) the scenes (s).
     pub seconds_scenes: f64,
-    /// Wall time of the study's trials (s).
+    /// Wall time of the study's trials in this process (s; a resumed run counts only its own).
     pub seconds_search: f64,
     /// Wall time of choosing the exported config and scoring it on the test scenes (s).
     pub seconds_export: f64,
