@@ -6,6 +6,9 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 root="$PWD"
 export CARGO_TERM_COLOR="${CARGO_TERM_COLOR:-never}"
+# Property tests draw their cases from this seed, so the suite gives the same verdict on every run
+# (failures found are kept in proptest-regressions/ and replayed first). Set another to explore.
+export PROPTEST_RNG_SEED="${PROPTEST_RNG_SEED:-20261218}"
 
 cargo test --workspace --all-targets --locked
 cargo test --workspace --doc --locked

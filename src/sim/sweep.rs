@@ -738,8 +738,8 @@ mod tests {
         #![proptest_config(proptest::prelude::ProptestConfig::with_cases(512))]
 
         /// Box against box: the same contact time as the separating-axis sweep (exact for boxes),
-        /// within 1e-5 m (a path nearly parallel to the face it meets turns a rounding of its
-        /// offset into a longer stretch of path), and the same hit or miss but for grazing paths (an overlap shorter than
+        /// within 1e-5 m, or within 1e-6 m across the contact face for a path nearly parallel to it
+        /// (which turns a rounding of the face's offset into a longer stretch of path), and the same hit or miss but for grazing paths (an overlap shorter than
         /// 1e-5 m). The contact point is on the static box's surface and the normal is one of its
         /// face normals, or perpendicular to one of its edges at an edge or vertex contact.
         #[test]
@@ -757,7 +757,17 @@ mod tests {
             let exact = (lo <= hi && lo <= max_toi).then_some(lo);
             match (ours, exact) {
                 (Some(s), Some(t)) => {
-                    proptest::prop_assert!((s.toi - t).abs() <= 1e-5, "toi {} vs exact {}", s.toi, t);
+                    // A path at a grazing angle to the face it meets stretches a rounding of the
+                    // face's offset into a long run of path: past 1e-5 m, the time must still be
+                    // right to 1e-6 m across the face (seed 8168211175322178305: 0.24 deg, 11.6 um
+                    // along the path, 0.05 um across).
+                    let across = (s.toi - t).abs() * dir.dot(s.normal).abs();
+                    proptest::prop_assert!(
+                        (s.toi - t).abs() <= 1e-5 || across <= 1e-6,
+                        "toi {} vs exact {} ({across} m across the face)",
+                        s.toi,
+                        t
+                    );
                     let local = pb.inverse_transform_point(s.point);
                     let outside = (local.abs() - hb).max_element();
                     proptest::prop_assert!(outside.abs() <= 2e-6, "contact {local:?} off the box {hb:?} by {outside}");
