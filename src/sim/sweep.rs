@@ -57,7 +57,7 @@ impl Rounded {
 
     /// The mean of its points.
     pub fn centroid(&self) -> Vector {
-        self.points.iter().copied().sum::<Vector>() / self.points.len().max(1) as f32
+        mean(&self.points)
     }
 
     /// This part translated by `shift`.
@@ -190,11 +190,18 @@ pub fn closest_within(a: &Rounded, b: &Rounded, margin: f32) -> Result<Option<Cl
 /// How far apart the parts' projections onto the unit `u` are, radii included: a lower bound on
 /// their distance when positive.
 fn gap_along(a: &Rounded, b: &Rounded, u: Vector) -> f32 {
-    let span = |p: &Rounded| {
-        p.points.iter().map(|x| x.dot(u)).fold((f32::INFINITY, f32::NEG_INFINITY), |(lo, hi), x| (lo.min(x), hi.max(x)))
-    };
-    let ((a_lo, a_hi), (b_lo, b_hi)) = (span(a), span(b));
+    let ((a_lo, a_hi), (b_lo, b_hi)) = (span(&a.points, u), span(&b.points, u));
     (b_lo - a_hi).max(a_lo - b_hi) - a.radius - b.radius
+}
+
+/// The least and greatest projection of `points` onto `u`.
+fn span(points: &[Vector], u: Vector) -> (f32, f32) {
+    points.iter().map(|p| p.dot(u)).fold((f32::INFINITY, f32::NEG_INFINITY), |(lo, hi), x| (lo.min(x), hi.max(x)))
+}
+
+/// The mean of `points` (the origin for none).
+fn mean(points: &[Vector]) -> Vector {
+    points.iter().copied().sum::<Vector>() / points.len().max(1) as f32
 }
 
 /// The nearest points of parts `a` and `b` (see [`Flat`] for the error).
@@ -336,7 +343,7 @@ impl Difference {
             })
         };
         let vert_pairs = verts.iter().map(|v| pairs[source(v)]).collect();
-        let inner = verts.iter().copied().sum::<Vector>() / verts.len().max(1) as f32;
+        let inner = mean(&verts);
         let (mut normals, mut offsets, mut kept) = (Vec::new(), Vec::new(), Vec::new());
         let mut thinnest = f32::INFINITY;
         for t in &tris {
@@ -347,10 +354,7 @@ impl Difference {
                 n = -n;
             }
             // Each plane's offset is the hull's support along it: every plane contains the hull.
-            let (lo, hi) = verts
-                .iter()
-                .map(|p| n.dot(*p))
-                .fold((f32::INFINITY, f32::NEG_INFINITY), |(lo, hi), x| (lo.min(x), hi.max(x)));
+            let (lo, hi) = span(&verts, n);
             thinnest = thinnest.min(hi - lo);
             normals.push(n);
             offsets.push(hi);
