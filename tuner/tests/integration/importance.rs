@@ -1,3 +1,5 @@
+//! Parameter importance from finished trials.
+
 use grasptune_tuner::{param_importance, SearchSpace, Study};
 
 #[test]

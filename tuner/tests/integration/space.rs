@@ -1,3 +1,5 @@
+//! Search spaces: domains, the unit-cube mapping, pinned values and bad input.
+
 use grasptune_tuner::{Domain, ParamValue, Params, SearchSpace, TunerError};
 use proptest::prelude::*;
 
