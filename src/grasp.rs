@@ -52,6 +52,10 @@ pub struct ScoreParts {
     /// long object swings out of the fingers).
     #[serde(default = "one")]
     pub centrality: f64,
+    /// Levelness of the gripped top across the fingers, in [0, 1]: 1 level, 0 vertical (a long
+    /// object tilted up a wall or across another slips out); 1 when not measured (weight 0).
+    #[serde(default = "one")]
+    pub levelness: f64,
 }
 
 /// The default of a score part older files lack: 1, no evidence against the grasp.

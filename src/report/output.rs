@@ -85,6 +85,7 @@ impl CsvRow for TwoFingerGrasp {
             "linearity_part",
             "exposure_part",
             "centrality_part",
+            "levelness_part",
         ]
     }
     fn row(&self) -> Vec<String> {
@@ -109,6 +110,7 @@ impl CsvRow for TwoFingerGrasp {
                 p.linearity,
                 p.exposure,
                 p.centrality,
+                p.levelness,
             ]
             .map(f),
         );

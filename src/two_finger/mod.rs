@@ -26,9 +26,10 @@
 //!    the exposure of the surface it grips (how much of that surface's outline is not under
 //!    something nearer, [`exposure`]: not the paper's, it keeps pinned objects down the list) and
 //!    its centrality on that surface (near the middle: a long object gripped at one end swings out;
-//!    not the paper's either) make a weighted mean, the score; candidates within `merge_radius` and
-//!    `merge_angle_deg` of a better
-//!    one merge into it ([`merge`]); the rest are ranked by score.
+//!    not the paper's either) and the levelness of its top across the fingers ([`levelness`]: a
+//!    long object tilted up a wall or across another slips out; ours too) make a weighted mean, the
+//!    score; candidates within `merge_radius` and `merge_angle_deg` of a better one merge into it
+//!    ([`merge`]); the rest are ranked by score.
 //!
 //! Output geometry (DESIGN.md section 2): `u, v` = midway between the two contacts in the original
 //! image; `position` = that pixel deprojected at the finger-tip depth `z_tip`, where the fingers
@@ -48,6 +49,7 @@ pub mod angle;
 pub mod edges;
 pub mod exposure;
 pub mod insertion;
+pub mod levelness;
 pub mod merge;
 pub mod pairing;
 pub mod params;
@@ -195,6 +197,7 @@ pub fn detect(
         params.weight_linearity,
         params.weight_exposure,
         params.weight_centrality,
+        params.weight_levelness,
     ];
     let surfaces = if params.weight_exposure > 0.0 || params.weight_centrality > 0.0 {
         Exposure::measure(&grid.depth, grid.width, grid.height, params.edge_threshold as f32)
@@ -211,8 +214,14 @@ pub fn detect(
                 linearity: g.pair.linearity as f64,
                 exposure: surfaces.at(i, j) as f64, // 1 everywhere when not measured
                 centrality: surfaces.centrality(i, j) as f64,
+                levelness: if params.weight_levelness > 0.0 {
+                    levelness::levelness(&grid, (i, j), g.angle, params.finger_width / 2.0, wfocal)
+                } else {
+                    1.0 // not measured
+                },
             };
-            let values = [parts.proximity, parts.height, parts.linearity, parts.exposure, parts.centrality];
+            let values =
+                [parts.proximity, parts.height, parts.linearity, parts.exposure, parts.centrality, parts.levelness];
             (weighted_score(values, weights), parts)
         })
         .collect();
@@ -272,7 +281,7 @@ fn all_finite(g: &TwoFingerGrasp) -> bool {
     [g.u, g.v, g.score, g.angle, g.opening_width, g.convex_height, g.linearity, g.object_width, g.z_top]
         .iter()
         .chain(&g.position)
-        .chain(&[p.proximity, p.height, p.linearity, p.exposure, p.centrality])
+        .chain(&[p.proximity, p.height, p.linearity, p.exposure, p.centrality, p.levelness])
         .all(|x| x.is_finite())
 }
 

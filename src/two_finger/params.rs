@@ -100,6 +100,12 @@ pub struct TwoFingerParams {
     /// [`exposure`](super::exposure)): a long object gripped near one end swings out of the fingers.
     /// Default 1.
     pub weight_centrality: f64,
+    /// Weight of the gripped top's levelness across the fingers (see
+    /// [`levelness`](super::levelness)): a long object tilted up a wall or across another slips or
+    /// turns out of the grip. Default 1: on simulated bananas (two sets of 80 scenes, seeds 100 and
+    /// 200) top-1 went 136 -> 145 of 160 (`slip` 15 -> 5), nuggets 129 -> 127, potatoes 136 -> 138,
+    /// cables 146 -> 145; 0 = not measured (the paper's metrics and ours above only).
+    pub weight_levelness: f64,
     /// Largest angle (degrees) between a contact edge, fitted over the finger's width, and the normal
     /// to the closing line. A finger pressing on a surface more oblique than the friction cone
     /// (`atan(mu)`: 27 deg for mu = 0.5, 31 deg for 0.6) pushes the object sideways out of the grip;
@@ -144,6 +150,7 @@ impl Default for TwoFingerParams {
             weight_linearity: 2.0,
             weight_exposure: 0.0,
             weight_centrality: 1.0,
+            weight_levelness: 1.0,
             max_contact_angle_deg: 20.0,
             linearity_tolerance: 0.002,
             working_resolution: 0.002,
@@ -184,7 +191,7 @@ impl TwoFingerParams {
 }
 
 /// Names of the numeric fields reachable by [`Tunable::get`] / [`Tunable::set`].
-const SCALARS: [&str; 26] = [
+const SCALARS: [&str; 27] = [
     "angle_step_deg",
     "edge_threshold",
     "edge_settle",
@@ -206,6 +213,7 @@ const SCALARS: [&str; 26] = [
     "weight_linearity",
     "weight_exposure",
     "weight_centrality",
+    "weight_levelness",
     "max_contact_angle_deg",
     "linearity_tolerance",
     "working_resolution",
@@ -238,6 +246,7 @@ impl TwoFingerParams {
             "weight_linearity" => &mut self.weight_linearity,
             "weight_exposure" => &mut self.weight_exposure,
             "weight_centrality" => &mut self.weight_centrality,
+            "weight_levelness" => &mut self.weight_levelness,
             "max_contact_angle_deg" => &mut self.max_contact_angle_deg,
             "linearity_tolerance" => &mut self.linearity_tolerance,
             "working_resolution" => &mut self.working_resolution,
@@ -288,6 +297,7 @@ impl Tunable for TwoFingerParams {
             ParamSpec::float("weight_linearity", 0.0, 4.0, "", "score weight of contact-edge linearity"),
             ParamSpec::float("weight_exposure", 0.0, 4.0, "", "score weight of the gripped surface's exposure"),
             ParamSpec::float("weight_centrality", 0.0, 4.0, "", "score weight of nearness to the surface's middle"),
+            ParamSpec::float("weight_levelness", 0.0, 4.0, "", "score weight of a level top across the fingers"),
             ParamSpec::float("max_contact_angle_deg", 5.0, 90.0, "deg", "most oblique contact edge a finger takes"),
             ParamSpec::log_float("linearity_tolerance", 0.0005, 0.01, "m", "edge residual halving straightness"),
             ParamSpec::float("working_resolution", 0.001, 0.004, "m", "size of one working-grid sample"),
@@ -357,13 +367,15 @@ impl Tunable for TwoFingerParams {
         check_range(t, "weight_linearity", self.weight_linearity, 0.0, 100.0)?;
         check_range(t, "weight_exposure", self.weight_exposure, 0.0, 100.0)?;
         check_range(t, "weight_centrality", self.weight_centrality, 0.0, 100.0)?;
+        check_range(t, "weight_levelness", self.weight_levelness, 0.0, 100.0)?;
         let weights = self.weight_proximity
             + self.weight_height
             + self.weight_linearity
             + self.weight_exposure
-            + self.weight_centrality;
+            + self.weight_centrality
+            + self.weight_levelness;
         if weights <= 0.0 {
-            return Err(Error::param(Self::key("weight_proximity"), "the five score weights must not all be zero"));
+            return Err(Error::param(Self::key("weight_proximity"), "the six score weights must not all be zero"));
         }
         check_range(t, "max_contact_angle_deg", self.max_contact_angle_deg, 0.0, 90.0)?;
         check_range(t, "linearity_tolerance", self.linearity_tolerance, 1e-5, 0.1)?;

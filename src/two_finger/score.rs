@@ -1,5 +1,6 @@
 //! Graspability metrics and the score (paper section 3.4): proximity, convex height, linearity
-//! (and the exposure of [`exposure`](super::exposure), which is not the paper's).
+//! (and the exposure of [`exposure`](super::exposure) and the levelness of
+//! [`levelness`](super::levelness), which are not the paper's).
 //!
 //! Linearity of the gripped portion: a finger presses on the object along its whole width, so the
 //! contact edge should be present, straight and square to the closing line over the rows the finger

@@ -56,12 +56,12 @@ fn assert_sane(g: &TwoFingerGrasp) {
     for x in [g.u, g.v, g.score, g.angle, g.opening_width, g.convex_height, g.linearity, g.object_width, g.z_top]
         .iter()
         .chain(&g.position)
-        .chain(&[p.proximity, p.height, p.linearity, p.exposure])
+        .chain(&[p.proximity, p.height, p.linearity, p.exposure, p.centrality, p.levelness])
     {
         assert!(x.is_finite(), "non-finite field in {g:?}");
     }
     assert!((0.0..PI).contains(&g.angle), "{g:?}");
-    for part in [g.score, p.proximity, p.height, p.linearity, p.exposure] {
+    for part in [g.score, p.proximity, p.height, p.linearity, p.exposure, p.centrality, p.levelness] {
         assert!((0.0..=1.0).contains(&part), "{g:?}");
     }
 }
@@ -82,6 +82,45 @@ fn box_is_gripped_across_its_narrow_side_at_its_axis() {
     assert!((best.z_top - 0.76).abs() < 0.002 && best.position[2] > 0.76 && best.position[2] < 0.8, "{best:?}");
     assert!((best.convex_height - 0.04).abs() < 0.003, "{best:?}");
     assert_eq!(best.rank, 1);
+}
+
+#[test]
+fn levelness_measures_a_bar_tilted_up_its_length_and_ranks_the_level_bar_first() {
+    // Two 40 x 200 x 40 mm bars along world y: one lying at x = -0.12, one at x = +0.12 turned 30
+    // degrees about world x so that it rises along its length, its low edge on the floor. Closing
+    // across the bars (image angle 0), the fingers' width runs along the length: levelness
+    // 1 - 30 / 90 = 2/3 on the tilted bar, 1 on the level one.
+    use parry3d::math::{Pose, Rotation, Vector};
+    use parry3d::shape::SharedShape;
+    let tilt = 30f32.to_radians();
+    let lift = 0.1 * tilt.sin() + 0.02 * tilt.cos();
+    let scene = Scene::new().with_floor().with_box_on_floor(1, [-0.12, 0.0], [0.04, 0.2, 0.04], 0.0).with(
+        2,
+        SharedShape::cuboid(0.02, 0.1, 0.02),
+        Pose::from_parts(Vector::new(0.12, 0.0, lift), Rotation::from_rotation_x(tilt)),
+    );
+    let params = TwoFingerParams { weight_levelness: 4.0, ..TwoFingerParams::default() };
+    let (_, found) = detect_scene(&scene, &params);
+    found.grasps.iter().for_each(assert_sane);
+    let on_tilted = |g: &&TwoFingerGrasp| world_xy(g).0 > 0.0;
+    // Away from the tilted bar's ends (where a finger end would sample the floor), and closing across it.
+    let mid_tilted: Vec<&TwoFingerGrasp> = found
+        .grasps
+        .iter()
+        .filter(on_tilted)
+        .filter(|g| world_xy(g).1.abs() < 0.04 && line_diff(g.angle, 0.0) < 0.01)
+        .collect();
+    assert!(!mid_tilted.is_empty(), "grasps across the middle of the tilted bar");
+    for g in &mid_tilted {
+        assert!((g.score_parts.levelness - 2.0 / 3.0).abs() < 0.03, "{g:?}");
+    }
+    let best = &found.grasps[0];
+    assert!(world_xy(best).0 < 0.0, "the level bar first: {best:?}");
+    assert!((best.score_parts.levelness - 1.0).abs() < 0.01, "{best:?}");
+    // Without the weight the metric is not measured: every grasp reads 1.
+    let (_, plain) = detect_scene(&scene, &TwoFingerParams { weight_levelness: 0.0, ..TwoFingerParams::default() });
+    assert!(plain.grasps.iter().all(|g| g.score_parts.levelness == 1.0));
+    assert!(plain.grasps.iter().any(|g| on_tilted(&g)), "the tilted bar is graspable");
 }
 
 #[test]
@@ -236,6 +275,7 @@ fn bad_parameters_are_refused_naming_the_key() {
         weight_linearity: 0.0,
         weight_exposure: 0.0,
         weight_centrality: 0.0,
+        weight_levelness: 0.0,
         ..d.clone()
     };
     assert!(zero.validate().is_err());
