@@ -72,14 +72,21 @@ pub fn best_so_far_plot(
             .configure_mesh()
             .x_desc("trial")
             .y_desc(y_label)
+            .x_label_formatter(&|x| format!("{x:.0}")) // trials are counted, not measured
             .label_style((FONT, 14))
             .draw()
             .map_err(|e| plot_err(path, e))?;
         for (i, (name, c)) in curves.iter().enumerate() {
             let color = Palette99::pick(i).to_rgba().stroke_width(2);
-            let pts = c.iter().enumerate().filter(|(_, v)| v.is_finite()).map(|(t, &v)| (t as f64 + 1.0, v));
+            let pts: Vec<(f64, f64)> =
+                c.iter().enumerate().filter(|(_, v)| v.is_finite()).map(|(t, &v)| (t as f64 + 1.0, v)).collect();
+            // A step: the best so far holds until the trial that improves on it.
+            let steps = pts.iter().enumerate().flat_map(|(k, &(t, v))| {
+                let hold = (k > 0).then(|| (t, pts[k - 1].1));
+                hold.into_iter().chain([(t, v)])
+            });
             chart
-                .draw_series(LineSeries::new(pts, color))
+                .draw_series(LineSeries::new(steps.collect::<Vec<_>>(), color))
                 .map_err(|e| plot_err(path, e))?
                 .label(name.as_str())
                 .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], Palette99::pick(i).stroke_width(2)));

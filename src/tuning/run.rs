@@ -693,7 +693,7 @@ fn run_hand<P: HandOps>(
     best_so_far_plot(
         &opts.out.join("best_so_far.png"),
         &format!("{title}: best so far on the tuning scenes"),
-        &[(opts.sampler.clone(), values)],
+        &[(format!("sampler: {}", opts.sampler), values)],
         true,
         "mean scene score",
     )?;
