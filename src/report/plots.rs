@@ -78,15 +78,16 @@ pub fn best_so_far_plot(
             .map_err(|e| plot_err(path, e))?;
         for (i, (name, c)) in curves.iter().enumerate() {
             let color = Palette99::pick(i).to_rgba().stroke_width(2);
-            let pts: Vec<(f64, f64)> =
-                c.iter().enumerate().filter(|(_, v)| v.is_finite()).map(|(t, &v)| (t as f64 + 1.0, v)).collect();
             // A step: the best so far holds until the trial that improves on it.
-            let steps = pts.iter().enumerate().flat_map(|(k, &(t, v))| {
-                let hold = (k > 0).then(|| (t, pts[k - 1].1));
-                hold.into_iter().chain([(t, v)])
-            });
+            let mut steps: Vec<(f64, f64)> = Vec::new();
+            for (t, &v) in c.iter().enumerate().filter(|(_, v)| v.is_finite()) {
+                if let Some(&(_, held)) = steps.last() {
+                    steps.push((t as f64 + 1.0, held));
+                }
+                steps.push((t as f64 + 1.0, v));
+            }
             chart
-                .draw_series(LineSeries::new(steps.collect::<Vec<_>>(), color))
+                .draw_series(LineSeries::new(steps, color))
                 .map_err(|e| plot_err(path, e))?
                 .label(name.as_str())
                 .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], Palette99::pick(i).stroke_width(2)));
