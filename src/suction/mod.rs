@@ -11,7 +11,8 @@
 //!    watershed (small enclosed dropout holes filled first, so a hole does not split a face), areas
 //!    smaller than the cup dropped;
 //! 4. [`score`]: per-pixel grades A / B / C of distance to centroid, normal variance, approach angle,
-//!    depth below the top of the pile and distance inside the flat area, score = #A - #C;
+//!    depth below the top of the pile, distance inside the flat area and the flat area's size,
+//!    score = #A - #C;
 //! 5. [`interference`]: each region's pixels best first until the cup seals and the tool body is free;
 //! 6. [`rank`]: the regions' candidates by score, then the tie-break metric.
 //!

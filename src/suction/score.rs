@@ -1,6 +1,6 @@
 //! Grade scores of the pixels of a flat region (paper section 4.3).
 //!
-//! Each pixel gets five metrics. Four are "smaller is better": the 3D distance from its point to the
+//! Each pixel gets six metrics. Four are "smaller is better": the 3D distance from its point to the
 //! region's centroid (a cup at the middle holds the object balanced), its normal variance (how flat),
 //! its approach angle (between the approach and the camera axis: how far the arm must tilt), and its
 //! depth below the top of the pile (the nearest flat point of the frame, along the camera axis). The
@@ -8,8 +8,11 @@
 //! [`super::watershed`]), so that the whole cup rests on flat surface and not over a rounded border
 //! or off a narrow leaf. The paper names the first three "such as"; the fourth is the suction
 //! counterpart of the two-finger proximity term (in a pile, an object lower down is usually held by
-//! the ones on top of it). Each metric is graded A (at most the A threshold; at least, for the edge
-//! distance), C (beyond the C threshold) or B; the score is `#A - #C`, from -5 to 5. The order in
+//! the ones on top of it). The sixth, also "larger is better", is the area of the pixel's flat
+//! region: the same for all of a region's pixels, it ranks the regions, a large face in full view
+//! before a strip of a bottle lying on its side or a fragment of a face half under another object.
+//! Each metric is graded A (at most the A threshold; at least, for the edge distance and the area),
+//! C (beyond the C threshold) or B; the score is `#A - #C`, from -6 to 6. The order in
 //! which pixels are tried is by score, then by the tie-break metric, then by pixel index (so that
 //! the order is total and runs are reproducible).
 
@@ -93,6 +96,8 @@ pub fn score_region(
     params: &SuctionParams,
 ) -> Vec<PixelScore> {
     let (a_ang, c_ang) = (params.approach_angle_a_deg.to_radians(), params.approach_angle_c_deg.to_radians());
+    // Larger is better: the negated area against the negated thresholds.
+    let area_grade = grade(-region.area, -params.region_area_a, -params.region_area_c);
     region
         .pixels
         .iter()
@@ -111,7 +116,8 @@ pub fn score_region(
                 + grade(angle, a_ang, c_ang)
                 + grade(below as f64, params.depth_below_top_a, params.depth_below_top_c)
                 // Larger is better: the negated distance against the negated thresholds.
-                + grade(-edge as f64, -params.edge_distance_a, -params.edge_distance_c);
+                + grade(-edge as f64, -params.edge_distance_a, -params.edge_distance_c)
+                + area_grade;
             PixelScore {
                 index,
                 score,
@@ -150,5 +156,30 @@ mod tests {
         assert_eq!(better(&a, &b, TieBreak::CentroidDistance), Ordering::Greater);
         assert_eq!(better(&a, &b, TieBreak::NormalVariance), Ordering::Less);
         assert_eq!(better(&a, &b, TieBreak::ApproachAngle), Ordering::Less);
+    }
+
+    #[test]
+    fn the_region_area_grade_counts_once_for_every_pixel_of_the_region() {
+        use crate::depth::{DepthMap, Intrinsics};
+        // A plane facing the camera at 0.8 m: every other metric is grade A at the region's centre.
+        let k = Intrinsics::new(9, 9, 570.0, 570.0, 4.0, 4.0).unwrap();
+        let cloud = Cloud::full(&DepthMap::new(9, 9, vec![0.8; 81]).unwrap(), &k);
+        let normals = vec![[0.0f32, 0.0, 1.0]; 81];
+        let (variance, edge) = (vec![0.0f32; 81], vec![1.0f32; 81]);
+        let centre = 4 * 9 + 4;
+        let p = cloud.points[centre];
+        let params = SuctionParams::default();
+        let score_with_area = |area: f64| {
+            let region = Region {
+                label: 1,
+                pixels: vec![centre as u32],
+                area,
+                centroid: [p[0] as f64, p[1] as f64, p[2] as f64],
+            };
+            score_region(&cloud, &normals, &variance, &edge, &region, p[2], &params)[0].score
+        };
+        assert_eq!(score_with_area(params.region_area_a), 6, "at least the A area: grade A");
+        assert_eq!(score_with_area(params.region_area_c), 5, "between the thresholds: grade B");
+        assert_eq!(score_with_area(params.region_area_c * 0.99), 4, "below the C area: grade C");
     }
 }

@@ -111,6 +111,30 @@ fn two_touching_boxes_of_equal_height_give_one_grasp_each_away_from_the_seam() {
     }
 }
 
+#[test]
+fn a_large_face_in_full_view_outranks_a_small_one_of_equal_grades_otherwise() {
+    // Two boxes of equal height: a 100 x 80 mm top and a 50 x 50 mm one. Their flat regions end about
+    // 5 mm inside each edge (half the variance window): about 5900 mm^2 (grade A area) and 1400 mm^2
+    // (between the thresholds: grade B). Both hold the whole cup well inside.
+    let params = SuctionParams::default();
+    let scene = Scene::new()
+        .with_floor()
+        .with_box_on_floor(1, [0.0, -0.05], [0.10, 0.08, 0.05], 0.0)
+        .with_box_on_floor(2, [0.0, 0.065], [0.05, 0.05, 0.05], 0.0);
+    let (r, det) = run(&scene, &params);
+    assert_grasps_sane(&det);
+    assert_eq!(det.grasps.len(), 2, "{:?}", det.grasps);
+    let (g1, g2) = (&det.grasps[0], &det.grasps[1]);
+    assert_eq!(r.instance[pixel_index(g1, 640)], 1, "the large top first: {:?}", det.grasps);
+    assert!(g1.area > params.region_area_a, "{:?}", det.grasps);
+    assert!((params.region_area_c..params.region_area_a).contains(&g2.area), "{:?}", det.grasps);
+    assert_eq!(g1.score, g2.score + 1.0, "the area grade is all that separates them: {:?}", det.grasps);
+    // With both areas grade A, the two score the same.
+    let both_a = SuctionParams { region_area_a: 0.001, region_area_c: 0.0005, ..params };
+    let (_, det) = run(&scene, &both_a);
+    assert_eq!(det.grasps[0].score, det.grasps[1].score, "{:?}", det.grasps);
+}
+
 /// A 160 x 80 mm plate: a base 8 mm thick; on the right half (x > 0) a flat 2 mm layer; on the left
 /// half ribs 5 mm wide, 2 mm high every 8 mm, i.e. grooves 3 mm wide and 2 mm deep.
 fn grooved_plate() -> Scene {
