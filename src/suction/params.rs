@@ -83,7 +83,11 @@ pub struct SuctionParams {
     pub seal_outlier_fraction: f64,
     /// Radius of the tool body behind the cup (m), a cylinder along the approach. Default 0.015.
     pub tool_radius: f64,
-    /// Length of that cylinder from the cup back toward the camera (m). Default 0.10.
+    /// Length of that cylinder from the cup back toward the camera (m). Default 0.135: the simulated
+    /// cell's tool, a 15 mm cup on a 120 mm shaft (`judge::JudgeParams::cup_height + tool_length`). The
+    /// check must cover the whole tool: at 0.10 a tilted approach passed under a hinge leaf or a
+    /// pouch whose edge the shaft's upper part then struck (`tool_collision` 14 of 480 hinge and
+    /// mayo-packet picks; 1 at 0.135).
     pub tool_length: f64,
     /// Grade A when the distance to the region's centroid is at most this (m). Default 0.010.
     pub centroid_distance_a: f64,
@@ -141,7 +145,7 @@ impl Default for SuctionParams {
             seal_tolerance: 0.0015,
             seal_outlier_fraction: 0.08,
             tool_radius: 0.015,
-            tool_length: 0.10,
+            tool_length: 0.135,
             centroid_distance_a: 0.010,
             centroid_distance_c: 0.030,
             variance_a: 0.0005,
@@ -372,6 +376,14 @@ mod tests {
             }
             p.validate().unwrap();
         }
+    }
+
+    #[test]
+    fn the_default_tool_covers_the_simulated_cells_tool() {
+        // The judge's tool: a cup `cup_height` tall, then a shaft of `tool_radius` over `tool_length`.
+        let (p, judge) = (SuctionParams::default(), crate::sim::judge::JudgeParams::default());
+        assert!(p.tool_length >= judge.cup_height + judge.tool_length, "{} m", p.tool_length);
+        assert!(p.tool_radius >= judge.tool_radius, "{} m", p.tool_radius);
     }
 
     #[test]
