@@ -10,16 +10,24 @@ export CARGO_TERM_COLOR="${CARGO_TERM_COLOR:-never}"
 # (failures found are kept in proptest-regressions/ and replayed first). Set another to explore.
 export PROPTEST_RNG_SEED="${PROPTEST_RNG_SEED:-20261218}"
 
-cargo test --workspace --all-targets --locked
-cargo test --workspace --doc --locked
-
-# Python: the bindings are a workspace member built with the same features and dev profile, so
-# `maturin develop` reuses every dependency the Rust tests built; only pyo3, numpy and the bindings
-# compile again (maturin's PYO3_* variables differ from a plain cargo build's).
+# The bindings' venv comes first: pyo3's build script reads which Python it builds for from the
+# environment, and `maturin develop` sets PYO3_PYTHON and PYO3_ENVIRONMENT_SIGNATURE. Exporting the
+# same values for `cargo test` lets maturin reuse pyo3, numpy and the bindings as cargo built them
+# (otherwise they compile twice, about a minute of CI).
 venv="$root/python/.venv"
 [ -x "$venv/bin/python" ] || python3 -m venv "$venv"
 # optuna, scipy and matplotlib: for the quick run of python/bench/compare_tuners.py (skipped without them).
 "$venv/bin/pip" install --quiet --disable-pip-version-check "maturin>=1.9.4,<2" numpy pytest optuna scipy matplotlib
-VIRTUAL_ENV="$venv" CARGO_TARGET_DIR="$root/target" "$venv/bin/maturin" develop --quiet -m python/Cargo.toml
+export VIRTUAL_ENV="$venv"
+export PYO3_PYTHON="$venv/bin/python"
+PYO3_ENVIRONMENT_SIGNATURE="$("$PYO3_PYTHON" -c "import platform, struct, sys; print('{}-{}.{}-{}bit'.format(platform.python_implementation().lower(), sys.version_info[0], sys.version_info[1], struct.calcsize('P') * 8))")"
+export PYO3_ENVIRONMENT_SIGNATURE
+
+cargo test --workspace --all-targets --locked
+cargo test --workspace --doc --locked
+
+# Python: the bindings are a workspace member built with the same features and dev profile, so
+# `maturin develop` reuses what the Rust tests built.
+CARGO_TARGET_DIR="$root/target" "$venv/bin/maturin" develop --quiet -m python/Cargo.toml
 # The CLI-comparison tests run the binary that cargo test built.
 GRASPTUNE_BIN="$root/target/debug/grasptune" "$venv/bin/pytest" -q python/tests
