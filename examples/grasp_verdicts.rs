@@ -34,6 +34,7 @@ use grasptune::sim::{Hand, ObjectKind};
 use grasptune::tuning::{build_scenes, SceneSource};
 use grasptune::{suction, two_finger};
 
+/// The scene seed unless `SCENE_SEED` is set in the environment (the full run's scenes: 0).
 const SCENE_SEED: u64 = 100;
 
 const TWO_FINGER_HEADER: &str = "scene,rank,ok,reason,score,proximity,height,linearity,exposure,centrality,object_width,opening,convex_height,z_top,z_tip,tip_below_top_widths,support";
@@ -46,9 +47,11 @@ fn main() {
     let kind: ObjectKind = args.first().expect(usage).parse().expect("TYPE: one of the nine object types");
     let scenes: usize = args.get(1).expect(usage).parse().expect("SCENES: a count");
     let top_k: usize = args.get(2).expect(usage).parse().expect("TOP_K: a count");
+    let scene_seed: u64 =
+        std::env::var("SCENE_SEED").map(|s| s.parse().expect("SCENE_SEED: an integer")).unwrap_or(SCENE_SEED);
     let config = Config::load_for(args.get(3).map(Path::new), Some(kind)).expect("config");
     let eval = EvalOptions::default();
-    let source = SceneSource::Synthetic { kind, scenes, objects: None, seed: SCENE_SEED };
+    let source = SceneSource::Synthetic { kind, scenes, objects: None, seed: scene_seed };
     let set = build_scenes(&source, &eval, &|_| {}).expect("synthetic scenes");
     let params = match kind.hand() {
         Hand::TwoFinger => HandParams::TwoFinger(config.two_finger),

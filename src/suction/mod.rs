@@ -6,7 +6,11 @@
 //!
 //! 1. [`normals`]: least-squares plane fits over metric windows via integral images of point moments;
 //! 2. [`flatness`]: normal variance `1 - |mean n|^2` via integral images; flat mask = variance below
-//!    the threshold on object pixels;
+//!    the threshold on object pixels. Two levels: stages 2 to 5 run at the strict threshold
+//!    (`strict_variance_threshold`) and at the regular one; the strict level's candidates rank
+//!    first, and the regular level's follow where their regions hold none of the strict level's
+//!    candidates (a seam across a face, such as a hinge opened almost flat, can stay flat at the
+//!    regular level, and the centroid grade would put the cup on it);
 //! 3. [`watershed`] + [`segment`]: connected flat areas, split at necks by a distance-transform marker
 //!    watershed (small enclosed dropout holes filled first, so a hole does not split a face), areas
 //!    smaller than the cup dropped;
@@ -81,11 +85,11 @@ pub struct StageTimings {
     pub cloud: Duration,
     /// Plane-fit normals.
     pub normals: Duration,
-    /// Normal variance and the flat mask.
+    /// Normal variance.
     pub flatness: Duration,
-    /// Watershed split and region gathering.
+    /// Flat masks, watershed split and region gathering (of both flatness levels when both ran).
     pub segment: Duration,
-    /// Grade scores and the interference walk of every region.
+    /// Grade scores and the interference walk of every region (of both levels when both ran).
     pub walk: Duration,
     /// Ranking and the input-resolution region labels.
     pub output: Duration,
@@ -191,9 +195,109 @@ pub fn detect(
     let normals = normals::estimate_in(&cloud, normal_window, normals_rect);
     out.timings.normals = lap();
     let variance = flatness::normal_variance_in(&cloud, &normals, variance_window, objects_rect);
-    let flat = flatness::flat_mask(&cloud, &variance, params.variance_threshold);
     out.timings.flatness = lap();
+    // The strict level first; the regular level's regions follow where they hold none of the strict
+    // level's candidates (in a noisy frame little is flat at the strict level, and a robot that
+    // misses its first pick wants the rest of the bin's faces as fallbacks).
+    let strict = params.strict_variance_threshold;
+    let surface = Surface { cloud: &cloud, normals: &normals, variance: &variance, objects_rect, z_ref };
+    let strict_level =
+        (strict > 0.0 && strict < params.variance_threshold).then(|| flat_level(&surface, strict, 0, params));
+    let regular_level = flat_level(&surface, params.variance_threshold, 1, params);
+    let level = match strict_level {
+        Some(strict) => strict.followed_by(regular_level),
+        None => regular_level,
+    };
+    let FlatLevel { flat, labels, region_count, refused, candidates, segment, walk } = level;
+    out.refused_poses = refused;
+    out.region_count = region_count;
+    (out.timings.segment, out.timings.walk) = (segment, walk);
+    lap();
+    out.grasps = rank::rank(&cloud, &normals, candidates, params.tie_break);
+    write_input_labels(&mut out.regions, depth, objects, &cloud, &labels, crop);
+    out.working =
+        WorkingFrame { scale: cloud.scale, u0: cloud.u0, v0: cloud.v0, width: cloud.width, height: cloud.height };
+    out.flat = flat;
+    out.variance = variance;
+    out.timings.output = lap();
+    Ok(out)
+}
 
+/// The regions of one flatness level and the candidate each yields (stages 2 to 5).
+struct FlatLevel {
+    /// Flat mask of the working image.
+    flat: Vec<bool>,
+    /// Region label per working pixel (0 = none).
+    labels: Vec<u32>,
+    /// Regions after the watershed and the cup-area test.
+    region_count: usize,
+    /// Poses refused by the interference check over all regions.
+    refused: usize,
+    /// The first free pose of each region that has one.
+    candidates: Vec<rank::Candidate>,
+    /// Wall time of the flat mask, the watershed and the regions.
+    segment: Duration,
+    /// Wall time of the grades and the interference walk.
+    walk: Duration,
+}
+
+impl FlatLevel {
+    /// This (strict) level's regions and candidates, then those of the `regular` level's regions that
+    /// hold none of this level's candidates (else the same face found again), relabelled after this
+    /// level's labels. The flat mask is the regular level's (it holds the strict one's). With no
+    /// candidate at this level, the regular level alone.
+    fn followed_by(mut self, mut regular: FlatLevel) -> FlatLevel {
+        if self.candidates.is_empty() {
+            // Nothing sealed at the strict level: the regular level alone, labels and all.
+            regular.refused += self.refused;
+            regular.segment += self.segment;
+            regular.walk += self.walk;
+            return regular;
+        }
+        let offset = self.labels.iter().copied().max().unwrap_or(0);
+        let sealed: std::collections::HashSet<u32> = self.candidates.iter().map(|c| c.region).collect();
+        let regular_labels = regular.labels.iter().copied().max().unwrap_or(0) as usize;
+        let mut covered = vec![false; regular_labels + 1];
+        for (&r, s) in regular.labels.iter().zip(&self.labels) {
+            if r != 0 && sealed.contains(s) {
+                covered[r as usize] = true;
+            }
+        }
+        for (s, &r) in self.labels.iter_mut().zip(&regular.labels) {
+            if r != 0 && !covered[r as usize] {
+                *s = offset + r;
+            }
+        }
+        let kept = (1..=regular_labels).filter(|&r| !covered[r]).count();
+        let candidates = regular.candidates.into_iter().filter(|c| !covered[c.region as usize]);
+        self.candidates.extend(candidates.map(|c| rank::Candidate { region: offset + c.region, ..c }));
+        self.region_count += kept;
+        self.refused += regular.refused;
+        self.segment += regular.segment;
+        self.walk += regular.walk;
+        self.flat = regular.flat;
+        self
+    }
+}
+
+/// What both flatness levels start from.
+struct Surface<'a> {
+    cloud: &'a Cloud,
+    normals: &'a [[f32; 3]],
+    variance: &'a [f32],
+    /// The objects' box in the working image.
+    objects_rect: working::Rect,
+    /// The objects' median depth (m).
+    z_ref: f64,
+}
+
+/// Flat mask at normal variance `threshold`, watershed regions, grades and the interference walk
+/// (candidates tagged with flatness `level`).
+fn flat_level(surface: &Surface, threshold: f64, level: u8, params: &SuctionParams) -> FlatLevel {
+    let Surface { cloud, normals, variance, objects_rect, z_ref } = *surface;
+    let start = Instant::now();
+    let focal = cloud.focal();
+    let flat = flatness::flat_mask(cloud, variance, threshold);
     let erosion = params.erosion_depth;
     // Hole size in working pixels at the objects' median depth (a working pixel spans z / focal).
     let pixel_side = z_ref / focal;
@@ -210,40 +314,24 @@ pub fn detect(
         .map(|(&d2, &z)| if d2 == 0 { 0.0 } else { ((d2 as f64).sqrt() * z as f64 / focal) as f32 })
         .collect();
     let min_area = std::f64::consts::PI * params.cup_radius * params.cup_radius;
-    let regions = segment::regions(&cloud, &normals, &mut labels, count, min_area);
-    out.timings.segment = lap();
-
+    let regions = segment::regions(cloud, normals, &mut labels, count, min_area);
+    let segmented = Instant::now();
     let hand = Hand::of(params);
     let max_angle = params.max_approach_angle_deg.to_radians();
-    let top_z = score::pile_top(&cloud, &regions).unwrap_or(0.0);
+    let top_z = score::pile_top(cloud, &regions).unwrap_or(0.0);
     let walks: Vec<(usize, Option<rank::Candidate>)> = regions
         .par_iter()
         .map(|region| {
-            let scores = score::score_region(&cloud, &normals, &variance, &edge_distance, region, top_z, params);
-            let walk = interference::first_free(
-                &cloud,
-                &normals,
-                scores,
-                &hand,
-                params.tie_break,
-                params.max_trials,
-                max_angle,
-            );
-            (walk.refused, walk.found.map(|p| rank::candidate(region, p)))
+            let scores = score::score_region(cloud, normals, variance, &edge_distance, region, top_z, params);
+            let walk =
+                interference::first_free(cloud, normals, scores, &hand, params.tie_break, params.max_trials, max_angle);
+            (walk.refused, walk.found.map(|p| rank::candidate(region, p, level)))
         })
         .collect();
-    out.timings.walk = lap();
-    out.refused_poses = walks.iter().map(|w| w.0).sum();
-    let candidates: Vec<rank::Candidate> = walks.into_iter().filter_map(|w| w.1).collect();
-    out.grasps = rank::rank(&cloud, &normals, candidates, params.tie_break);
-    out.region_count = regions.len();
-    write_input_labels(&mut out.regions, depth, objects, &cloud, &labels, crop);
-    out.working =
-        WorkingFrame { scale: cloud.scale, u0: cloud.u0, v0: cloud.v0, width: cloud.width, height: cloud.height };
-    out.flat = flat;
-    out.variance = variance;
-    out.timings.output = lap();
-    Ok(out)
+    let refused = walks.iter().map(|w| w.0).sum();
+    let candidates = walks.into_iter().filter_map(|w| w.1).collect();
+    let (segment, walk) = (segmented - start, segmented.elapsed());
+    FlatLevel { flat, labels, region_count: regions.len(), refused, candidates, segment, walk }
 }
 
 /// Spreads the working labels to the input pixels of their blocks that are objects with a reading.

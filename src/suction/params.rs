@@ -64,6 +64,14 @@ pub struct SuctionParams {
     /// A pixel is flat when its normal variance `1 - |mean n|^2` is below this. Default 0.004
     /// (about 3.6 degrees RMS spread of the normals).
     pub variance_threshold: f64,
+    /// A stricter flatness threshold tried first (see [`crate::suction`]): the regions segmented at
+    /// this variance rank first; those of the regular `variance_threshold` follow where they hold none
+    /// of their candidates. On a hinge opened almost flat, the two leaves and the seam between them are one region at
+    /// the regular level, and the centroid grade puts the cup on the seam (where it leaks); in noisy
+    /// frames the seam is not flat at the strict level and each leaf is its own region (README,
+    /// "Two flatness levels"). 0 (or any value at or above `variance_threshold`) = one level only.
+    /// Default 0.002.
+    pub strict_variance_threshold: f64,
     /// Watershed core distance (m): flat pixels farther than this from any non-flat pixel seed the
     /// regions that are grown back; narrower necks split. Default 0.006.
     pub erosion_depth: f64,
@@ -139,6 +147,7 @@ impl Default for SuctionParams {
             normal_window: 0.010,
             variance_window: 0.010,
             variance_threshold: 0.004,
+            strict_variance_threshold: 0.002,
             erosion_depth: 0.006,
             hole_fill_area: 0.0005,
             cup_radius: 0.010,
@@ -167,11 +176,13 @@ impl Default for SuctionParams {
 
 /// The searchable parameters. The A and C ranges of each metric do not overlap, so that every sample
 /// of the space is valid.
-const SPACE: [ParamSpec; 22] = [
+const SPACE: [ParamSpec; 23] = [
     ParamSpec::float("working_resolution", 0.001, 0.004, "m", "side of a working pixel"),
     ParamSpec::float("normal_window", 0.004, 0.03, "m", "plane-fit window side"),
     ParamSpec::float("variance_window", 0.004, 0.03, "m", "normal-variance window side"),
     ParamSpec::log_float("variance_threshold", 2e-4, 0.05, "", "flat when normal variance is below"),
+    // Up to the regular default: above `variance_threshold` the strict level is skipped (one level).
+    ParamSpec::float("strict_variance_threshold", 0.0, 0.004, "", "stricter flatness tried first (0 = off)"),
     ParamSpec::float("erosion_depth", 0.001, 0.03, "m", "watershed core distance"),
     ParamSpec::float("hole_fill_area", 0.0, 0.002, "m^2", "largest enclosed hole the watershed fills"),
     ParamSpec::float("seal_tolerance", 0.0005, 0.005, "m", "cup footprint deviation allowed"),
@@ -223,6 +234,7 @@ float_fields!(
     normal_window,
     variance_window,
     variance_threshold,
+    strict_variance_threshold,
     erosion_depth,
     hole_fill_area,
     cup_radius,
@@ -297,11 +309,12 @@ impl Tunable for SuctionParams {
 
     fn validate(&self) -> Result<()> {
         let t = Self::TABLE;
-        let ranges: [(&str, f64, f64, f64); 24] = [
+        let ranges: [(&str, f64, f64, f64); 25] = [
             ("working_resolution", self.working_resolution, 0.0, 0.02),
             ("normal_window", self.normal_window, 1e-4, 0.2),
             ("variance_window", self.variance_window, 1e-4, 0.2),
             ("variance_threshold", self.variance_threshold, 1e-9, 1.0),
+            ("strict_variance_threshold", self.strict_variance_threshold, 0.0, 1.0),
             ("erosion_depth", self.erosion_depth, 0.0, 0.2),
             ("hole_fill_area", self.hole_fill_area, 0.0, 0.1),
             ("cup_radius", self.cup_radius, 1e-3, 0.2),

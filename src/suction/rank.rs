@@ -1,7 +1,8 @@
 //! Priority ordering of the regions' candidates (paper section 4.4) and their output form.
 //!
-//! Candidates are ranked by grade score, then by the configured tie-break metric (smaller first), then
-//! by region label, so that the order is total and reproducible.
+//! Candidates are ranked by flatness level (the strict level's first, see [`crate::suction`]), then by
+//! grade score, then by the configured tie-break metric (smaller first), then by region label, so that
+//! the order is total and reproducible.
 
 use std::cmp::Ordering;
 
@@ -20,13 +21,16 @@ pub struct Candidate {
     pub region: u32,
     /// The region's area (m^2).
     pub area: f64,
+    /// The flatness level the region was found at: 0 = strict, 1 = regular.
+    pub level: u8,
 }
 
-/// Best first: higher score, then smaller tie-break metric, then smaller region label.
+/// Best first: the strict level's, then higher score, then smaller tie-break metric, then smaller
+/// region label.
 pub fn order(a: &Candidate, b: &Candidate, tie: TieBreak) -> Ordering {
-    b.pixel
-        .score
-        .cmp(&a.pixel.score)
+    a.level
+        .cmp(&b.level)
+        .then(b.pixel.score.cmp(&a.pixel.score))
         .then(a.pixel.tie_metric(tie).total_cmp(&b.pixel.tie_metric(tie)))
         .then(a.region.cmp(&b.region))
 }
@@ -61,7 +65,7 @@ pub fn rank(cloud: &Cloud, normals: &[[f32; 3]], mut candidates: Vec<Candidate>,
         .collect()
 }
 
-/// The candidate of `region` from its walk's pixel.
-pub fn candidate(region: &Region, pixel: PixelScore) -> Candidate {
-    Candidate { pixel, region: region.label, area: region.area }
+/// The candidate of `region` (found at flatness `level`) from its walk's pixel.
+pub fn candidate(region: &Region, pixel: PixelScore, level: u8) -> Candidate {
+    Candidate { pixel, region: region.label, area: region.area, level }
 }

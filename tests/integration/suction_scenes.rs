@@ -642,3 +642,48 @@ fn a_box_top_seen_through_sensor_noise_still_seals_and_grooves_still_leak() {
         }
     }
 }
+
+#[test]
+fn on_a_hinge_pile_the_strict_level_moves_the_cup_off_a_merged_near_flat_hinge() {
+    // Scene 0000 of the seed-0 hinge set (the full tuning run's scenes; `grasptune eval --object hinge
+    // --scene-seed 0`): at the regular level alone the top-1 lies on one region of about 11 cm^2
+    // spanning both leaves of a hinge opened almost flat (larger than any leaf: 15 cm^2 at most), and
+    // leaks; at the strict level that hinge's leaves are regions of their own and
+    // the top-1 lifts its object.
+    use grasptune::config::Config;
+    use grasptune::objective::{judge_candidate, EvalOptions, HandParams};
+    use grasptune::sim::episode::Candidate;
+    use grasptune::sim::judge::FailureReason;
+    use grasptune::tuning::{build_scenes, SceneSource};
+    let kind: grasptune::sim::ObjectKind = "hinge".parse().unwrap();
+    let source = SceneSource::Synthetic { kind, scenes: 1, objects: None, seed: 0 };
+    let eval = EvalOptions::default();
+    let scene = build_scenes(&source, &eval, &|_| {}).unwrap().scenes.remove(0);
+    let params = Config::load_for(None, Some(kind)).unwrap().suction;
+    let judge = eval.for_hand(&HandParams::Suction(params.clone())).judge;
+    let top1 = |p: &SuctionParams| {
+        let det = detect(&scene.depth, &scene.intrinsics, scene.workspace.as_ref(), p).unwrap();
+        let g = det.grasps.first().expect("a grasp on the pile").clone();
+        (judge_candidate(&scene, &Candidate::Suction(g.clone()), &judge).unwrap().expect("judged"), g)
+    };
+    let (verdict, g) = top1(&SuctionParams { strict_variance_threshold: 0.0, ..params.clone() });
+    assert_eq!(verdict.reason, Some(FailureReason::Leak), "one level: {g:?}");
+    assert!(g.area > 0.0009, "one level: a region wider than a leaf: {g:?}");
+    let (verdict, g) = top1(&params);
+    assert!(verdict.success, "two levels: {verdict:?} {g:?}");
+    assert!(g.area < 0.0006, "two levels: a leaf's region: {g:?}");
+}
+
+#[test]
+fn where_nothing_is_flat_at_the_strict_level_the_regular_level_still_finds_the_grasp() {
+    // A strict threshold so low that sensor noise makes nothing flat at it, while the regular level
+    // seals on the box top.
+    let boxed = Scene::new().with_floor().with_box_on_floor(1, [0.0, 0.0], [0.10, 0.08, 0.05], 0.0);
+    let strict_level_empty = SuctionParams { strict_variance_threshold: 1e-7, ..SuctionParams::default() };
+    let (r, det) = run_noisy(&boxed, &strict_level_empty, 0);
+    let g = det.grasps.first().expect("the regular level's grasp");
+    assert_eq!(r.instance[pixel_index(g, 640)], 1);
+    let (_, regular) =
+        run_noisy(&boxed, &SuctionParams { strict_variance_threshold: 0.0, ..SuctionParams::default() }, 0);
+    assert_eq!(det.grasps, regular.grasps, "the fallback is the regular level exactly");
+}
