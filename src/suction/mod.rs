@@ -212,7 +212,7 @@ pub fn detect(
     out.refused_poses = refused;
     out.region_count = region_count;
     (out.timings.segment, out.timings.walk) = (segment, walk);
-    lap();
+    lap(); // Restart the clock: the levels timed their own stages.
     out.grasps = rank::rank(&cloud, &normals, candidates, params.tie_break);
     write_input_labels(&mut out.regions, depth, objects, &cloud, &labels, crop);
     out.working =
@@ -249,17 +249,19 @@ impl FlatLevel {
     fn followed_by(mut self, mut regular: FlatLevel) -> FlatLevel {
         if self.candidates.is_empty() {
             // Nothing sealed at the strict level: the regular level alone, labels and all.
-            regular.refused += self.refused;
-            regular.segment += self.segment;
-            regular.walk += self.walk;
+            regular.add_costs_of(&self);
             return regular;
         }
-        let offset = self.labels.iter().copied().max().unwrap_or(0);
-        let sealed: std::collections::HashSet<u32> = self.candidates.iter().map(|c| c.region).collect();
-        let regular_labels = regular.labels.iter().copied().max().unwrap_or(0) as usize;
-        let mut covered = vec![false; regular_labels + 1];
-        for (&r, s) in regular.labels.iter().zip(&self.labels) {
-            if r != 0 && sealed.contains(s) {
+        self.add_costs_of(&regular);
+        // Labels run 1..=region_count at each level (`segment::regions` renumbers them).
+        let offset = self.region_count as u32;
+        let mut sealed = vec![false; self.region_count + 1];
+        for c in &self.candidates {
+            sealed[c.region as usize] = true;
+        }
+        let mut covered = vec![false; regular.region_count + 1];
+        for (&r, &s) in regular.labels.iter().zip(&self.labels) {
+            if r != 0 && sealed[s as usize] {
                 covered[r as usize] = true;
             }
         }
@@ -268,15 +270,18 @@ impl FlatLevel {
                 *s = offset + r;
             }
         }
-        let kept = (1..=regular_labels).filter(|&r| !covered[r]).count();
+        self.region_count += covered[1..].iter().filter(|&&c| !c).count();
         let candidates = regular.candidates.into_iter().filter(|c| !covered[c.region as usize]);
         self.candidates.extend(candidates.map(|c| rank::Candidate { region: offset + c.region, ..c }));
-        self.region_count += kept;
-        self.refused += regular.refused;
-        self.segment += regular.segment;
-        self.walk += regular.walk;
         self.flat = regular.flat;
         self
+    }
+
+    /// Adds the refused poses and stage times of `other` (a level that ran but is not shown) to these.
+    fn add_costs_of(&mut self, other: &FlatLevel) {
+        self.refused += other.refused;
+        self.segment += other.segment;
+        self.walk += other.walk;
     }
 }
 

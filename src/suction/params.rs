@@ -64,13 +64,13 @@ pub struct SuctionParams {
     /// A pixel is flat when its normal variance `1 - |mean n|^2` is below this. Default 0.004
     /// (about 3.6 degrees RMS spread of the normals).
     pub variance_threshold: f64,
-    /// A stricter flatness threshold tried first (see [`crate::suction`]): the regions segmented at
-    /// this variance rank first; those of the regular `variance_threshold` follow where they hold none
-    /// of their candidates. On a hinge opened almost flat, the two leaves and the seam between them are one region at
-    /// the regular level, and the centroid grade puts the cup on the seam (where it leaks); in noisy
-    /// frames the seam is not flat at the strict level and each leaf is its own region (README,
-    /// "Two flatness levels"). 0 (or any value at or above `variance_threshold`) = one level only.
-    /// Default 0.002.
+    /// A stricter flatness threshold (see [`crate::suction`]): the regions segmented at this variance
+    /// rank first; those of the regular `variance_threshold` follow where they hold none of their
+    /// candidates. On a hinge opened almost flat, the two leaves and the seam between them are one
+    /// region at the regular level, and the centroid grade puts the cup on the seam (where it leaks);
+    /// in noisy frames the seam is not flat at the strict level and each leaf is its own region
+    /// (README, "Two flatness levels"). 0 (or any value at or above `variance_threshold`) = one level
+    /// only. Default 0.002.
     pub strict_variance_threshold: f64,
     /// Watershed core distance (m): flat pixels farther than this from any non-flat pixel seed the
     /// regions that are grown back; narrower necks split. Default 0.006.
@@ -182,7 +182,7 @@ const SPACE: [ParamSpec; 23] = [
     ParamSpec::float("variance_window", 0.004, 0.03, "m", "normal-variance window side"),
     ParamSpec::log_float("variance_threshold", 2e-4, 0.05, "", "flat when normal variance is below"),
     // Up to the regular default: above `variance_threshold` the strict level is skipped (one level).
-    ParamSpec::float("strict_variance_threshold", 0.0, 0.004, "", "stricter flatness tried first (0 = off)"),
+    ParamSpec::float("strict_variance_threshold", 0.0, 0.004, "", "stricter flatness ranked first (0 = off)"),
     ParamSpec::float("erosion_depth", 0.001, 0.03, "m", "watershed core distance"),
     ParamSpec::float("hole_fill_area", 0.0, 0.002, "m^2", "largest enclosed hole the watershed fills"),
     ParamSpec::float("seal_tolerance", 0.0005, 0.005, "m", "cup footprint deviation allowed"),
