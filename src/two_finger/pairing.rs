@@ -3,7 +3,8 @@
 //! In the rotated map the two fingers of a grasp lie on one row, so a left candidate pairs with the
 //! right candidates to its right whose distance is a graspable object width. A pair is kept when
 //! - `min_opening <= object_width` and `object_width + clearance <= max_opening` (object width = the
-//!   metric distance between the contacts, at the finger-tip depth);
+//!   metric distance between the contacts, at the finger-tip depth), and after the tips are lowered
+//!   the width there is at most `max_object_width` (the product's width: wider is two of them);
 //! - the finger tips reach both tops: `z_tip = min(min(z_top_L, z_top_R) + insertion_depth,
 //!   min(z_bottom_L, z_bottom_R))` lies below `max(z_top_L, z_top_R)` (each finger was checked free
 //!   down to its own `z_top + insertion_depth` only, hence the min);
@@ -152,6 +153,9 @@ pub fn pair_row(
             let fit = deepen(l, r, span, depths, fit, row.under_finger, params, cfg);
             if ((fit.z_tip - depths.top) as f64) < params.min_insertion_ratio * fit.object_width - tol as f64 {
                 continue; // the tips stop above the widest part: the object squeezes out upward
+            }
+            if fit.object_width > params.max_object_width {
+                continue; // wider than the product: most likely two of them side by side
             }
             counts.kept += 1;
             out.push(Pair {
@@ -353,6 +357,19 @@ mod tests {
         pair_row(0, maps(&depth, &object), &lefts, &rights, &p, &cfg, &mut out, &mut counts);
         assert_eq!(counts, PairCounts { formed: 2, kept: 1 });
         assert_eq!(out[0].left, 39.5);
+    }
+
+    #[test]
+    fn pairs_wider_than_the_object_width_limit_are_refused_after_the_tips_go_down() {
+        // Each box is 20 samples at the deepened tip depth 0.795 m: 41.8 mm.
+        let wide = TwoFingerParams { max_opening: 0.3, opening_widths: vec![], ..Default::default() };
+        let width = 20.0 * 0.795f32 as f64 / 380.0;
+        let (out, _) = pairs(&TwoFingerParams { max_object_width: width + 1e-6, ..wide.clone() });
+        assert_eq!(out.len(), 2, "at the limit: kept");
+        // Just under it: refused, although at the paper's depth (0.775 m: 40.8 mm) it would pass.
+        let (out, counts) = pairs(&TwoFingerParams { max_object_width: width - 1e-4, ..wide });
+        assert!(out.is_empty(), "{out:?}");
+        assert_eq!(counts, PairCounts { formed: 2, kept: 0 });
     }
 
     #[test]

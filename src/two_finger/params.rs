@@ -60,6 +60,12 @@ pub struct TwoFingerParams {
     pub min_opening: f64,
     /// Largest hand opening (metres): pairs need `object_width + clearance <= max_opening`. Default 0.085.
     pub max_opening: f64,
+    /// Widest object (metres, the object width at the finger tips) a grasp may close on: the
+    /// product's own width, not the hand's. Two thin objects lying side by side with no gap between
+    /// them (cables, nuggets) read as one object as wide as both, and the fingers close on the pair
+    /// (`two_objects`); a limit a little above one object's width keeps such pairs out. Default
+    /// 0.1, wider than the default hand opens (85 mm): no limit. Tunable 0.008-0.1 (log scale).
+    pub max_object_width: f64,
     /// The hand's supported opening widths (metres), strictly increasing, inside
     /// `[min_opening, max_opening]`. A grasp uses the smallest one >= `object_width + clearance`.
     /// Empty = a continuous stroke: the opening is `object_width + clearance` itself.
@@ -140,6 +146,7 @@ impl Default for TwoFingerParams {
             clearance: 0.01,
             min_opening: 0.008,
             max_opening: 0.085,
+            max_object_width: 0.1,
             opening_widths: vec![0.02, 0.03, 0.04, 0.05, 0.06, 0.07, 0.08],
             min_convex_height: 0.008,
             min_insertion_ratio: 0.35,
@@ -191,7 +198,7 @@ impl TwoFingerParams {
 }
 
 /// Names of the numeric fields reachable by [`Tunable::get`] / [`Tunable::set`].
-const SCALARS: [&str; 27] = [
+const SCALARS: [&str; 28] = [
     "angle_step_deg",
     "edge_threshold",
     "edge_settle",
@@ -204,6 +211,7 @@ const SCALARS: [&str; 27] = [
     "clearance",
     "min_opening",
     "max_opening",
+    "max_object_width",
     "min_convex_height",
     "min_insertion_ratio",
     "merge_radius",
@@ -237,6 +245,7 @@ impl TwoFingerParams {
             "clearance" => &mut self.clearance,
             "min_opening" => &mut self.min_opening,
             "max_opening" => &mut self.max_opening,
+            "max_object_width" => &mut self.max_object_width,
             "min_convex_height" => &mut self.min_convex_height,
             "min_insertion_ratio" => &mut self.min_insertion_ratio,
             "merge_radius" => &mut self.merge_radius,
@@ -288,6 +297,7 @@ impl Tunable for TwoFingerParams {
             ),
             ParamSpec::float("tip_clearance", 0.001, 0.015, "m", "gap kept above the nearest reading under a tip"),
             ParamSpec::float("clearance", 0.0, 0.03, "m", "extra opening beyond the object width"),
+            ParamSpec::log_float("max_object_width", 0.008, 0.1, "m", "widest object a grasp may close on"),
             ParamSpec::float("min_convex_height", 0.002, 0.03, "m", "minimum convex-portion height"),
             ParamSpec::float("min_insertion_ratio", 0.0, 0.6, "", "least tip depth below the top, in object widths"),
             ParamSpec::float("merge_radius", 0.002, 0.03, "m", "distance below which grasps merge"),
@@ -346,6 +356,7 @@ impl Tunable for TwoFingerParams {
                 format!("must be less than max_opening ({}), got {}", self.max_opening, self.min_opening),
             ));
         }
+        check_range(t, "max_object_width", self.max_object_width, 1e-3, 1.0)?;
         let mut previous = f64::NEG_INFINITY;
         for (i, &w) in self.opening_widths.iter().enumerate() {
             let name = format!("opening_widths[{i}]");

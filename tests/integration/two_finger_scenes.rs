@@ -7,7 +7,7 @@ use std::f64::consts::PI;
 use grasptune::depth::{DepthMap, Intrinsics, Mask};
 use grasptune::grasp::TwoFingerGrasp;
 use grasptune::params::Tunable;
-use grasptune::sim::judge::{judge_two_finger, JudgeParams, Verdict};
+use grasptune::sim::judge::{judge_two_finger, FailureReason, JudgeParams, Verdict};
 use grasptune::sim::{render, Camera, Scene};
 use grasptune::two_finger::{detect, TwoFingerDetection, TwoFingerParams};
 use grasptune::Error;
@@ -168,6 +168,32 @@ fn tips_go_below_a_lying_cylinders_axis_where_the_paper_depth_stays_above_it() {
     let (_, found) = detect_scene(&scene, &paper);
     let best = found.grasps.first().expect("a grasp on the cylinder");
     assert!(best.position[2] < 0.77, "{best:?}");
+}
+
+#[test]
+fn a_width_limit_keeps_the_fingers_off_two_touching_cylinders() {
+    // Two 18 mm cylinders side by side along world y, touching at x = 0, and a third alone at
+    // x = 0.08. Seen from above the pair is one 36 mm wide object with a shallow groove, every
+    // reading above the finger tips, so nothing but its width tells it from one object (and no
+    // finger fits between the two).
+    let r = 0.009;
+    let scene = Scene::new()
+        .with_floor()
+        .with_lying_cylinder(1, [-r, 0.0], r, 0.12, 0.0)
+        .with_lying_cylinder(2, [r, 0.0], r, 0.12, 0.0)
+        .with_lying_cylinder(3, [0.08, 0.0], r, 0.12, 0.0);
+    let judge = JudgeParams::default();
+    let (_, found) = detect_scene(&scene, &TwoFingerParams::default());
+    let across_both = found.grasps.iter().find(|g| g.object_width > 0.03).expect("a grasp across the pair");
+    assert!(world_xy(across_both).0.abs() < 0.004, "{across_both:?}");
+    let verdict = judge_two_finger(across_both, &scene, &camera(), &judge);
+    assert_eq!(verdict.reason, Some(FailureReason::TwoObjects), "{across_both:?}");
+    // At 25 mm (one cylinder and a half) no grasp closes on the pair; the lone one is gripped.
+    let limited = TwoFingerParams { max_object_width: 0.025, ..TwoFingerParams::default() };
+    let (_, found) = detect_scene(&scene, &limited);
+    assert!(found.grasps.iter().all(|g| g.object_width <= 0.025 && world_xy(g).0 > 0.06), "{:?}", found.grasps);
+    let best = found.grasps.first().expect("a grasp on the lone cylinder");
+    assert_eq!(judge_two_finger(best, &scene, &camera(), &judge), Verdict::success(3), "{best:?}");
 }
 
 #[test]
