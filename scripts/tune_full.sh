@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # The full tuning run behind the README's "Tuned to the paper's figures" table: every object type of
 # the paper with its hand, on 240 built-in synthetic scenes a type (80 tuning, 80 selection, 80 test),
-# 100 trials with racing, seed 0. 11-18 minutes on a 2-core machine (the demo, scripts/demo.sh, is
+# 100 trials with racing, seed 0. About 22 minutes on a 2-core machine (the demo, scripts/demo.sh, is
 # the small version of the same job). Run outputs go to reports/full/ (not committed); the summary
 # and the nine tuned configs are copied to reports/example/tuned/ (committed: they are what the README
 # quotes, and `grasptune detect --config reports/example/tuned/potato.toml` loads one).
