@@ -9,10 +9,10 @@
 //!
 //! Scenes are those of `grasptune eval --object TYPE --scenes N --scene-seed 100` (the README's
 //! figures). Columns, two-finger: scene, rank (0 = top-1), ok (1/0), reason (`ok` or the failure),
-//! score, the five normalised parts, object width, opening, convex height, the gripped portion's top
+//! score, the six normalised parts, object width, opening, convex height, the gripped portion's top
 //! and the finger-tip depth (metres), the tip depth below the top in object widths, and the grasp's
 //! support (raw candidates merged into it: rows and neighbouring angles). Suction: scene, rank, ok,
-//! reason, score, region area (m^2) and the five graded metrics (metres, radians).
+//! reason, score, region area (m^2) and the other five graded metrics (metres, radians).
 //!
 //! On the default two-finger config (80 scenes, top-10), the finding that set the current work: at
 //! least one of the ten grasps succeeds in 97-99 % of scenes of every type, so the candidates are
@@ -37,7 +37,7 @@ use grasptune::{suction, two_finger};
 /// The scene seed unless `SCENE_SEED` is set in the environment (the full run's scenes: 0).
 const SCENE_SEED: u64 = 100;
 
-const TWO_FINGER_HEADER: &str = "scene,rank,ok,reason,score,proximity,height,linearity,exposure,centrality,object_width,opening,convex_height,z_top,z_tip,tip_below_top_widths,support";
+const TWO_FINGER_HEADER: &str = "scene,rank,ok,reason,score,proximity,height,linearity,exposure,centrality,levelness,object_width,opening,convex_height,z_top,z_tip,tip_below_top_widths,support";
 const SUCTION_HEADER: &str =
     "scene,rank,ok,reason,score,area,centroid_distance,normal_variance,approach_angle,depth_below_top,edge_distance";
 
@@ -92,7 +92,7 @@ fn rows(scene: &EvalScene, params: &HandParams, judge: &JudgeParams, top_k: usiz
                     let v = verdict_of(Candidate::TwoFinger(g.clone()))?;
                     let s = &g.score_parts;
                     let line = format!(
-                        "{},{:.4},{:.3},{:.3},{:.3},{:.3},{:.3},{:.4},{:.4},{:.4},{:.4},{:.4},{:.3},{support}",
+                        "{},{:.4},{:.3},{:.3},{:.3},{:.3},{:.3},{:.3},{:.4},{:.4},{:.4},{:.4},{:.4},{:.3},{support}",
                         outcome(&v),
                         g.score,
                         s.proximity,
@@ -100,6 +100,7 @@ fn rows(scene: &EvalScene, params: &HandParams, judge: &JudgeParams, top_k: usiz
                         s.linearity,
                         s.exposure,
                         s.centrality,
+                        s.levelness,
                         g.object_width,
                         g.opening_width,
                         g.convex_height,
