@@ -12,7 +12,10 @@
 //! or stands beside it and is taller). A surface's exposure is the fraction of its border steps that
 //! go down: 1 for an object on top of the pile, less the more of its outline disappears under
 //! others. One view cannot tell "lies on" from "stands taller beside"; both count, so the estimator
-//! prefers what is locally on top. Holes (no reading) are no border step either way.
+//! prefers what is locally on top. A hole (no reading) is no border step either way, except that
+//! a short one (up to the edge's `max_hole`) is looked across: a structured-light sensor leaves such
+//! a shadow right beside the edge of an object lying on another, and without bridging it the lower
+//! object would read as fully exposed, the very case the metric is for.
 //!
 //! The same surfaces give the centrality metric: how near a grasp is to the middle of the surface
 //! it grips. A long object (a banana) gripped near one end swings out of the fingers about the grip
@@ -39,15 +42,20 @@ pub struct Exposure {
 impl Exposure {
     /// Labels the smooth surfaces of the working grid's `depth` (`w x h`, `NaN` = no reading;
     /// samples joined when their depths differ by less than `step` metres) and measures each one's
-    /// exposure.
-    pub fn measure(depth: &[f32], w: usize, h: usize, step: f32) -> Self {
+    /// exposure. Border steps are taken between neighbouring readings along rows and columns, also
+    /// across runs of at most `max_gap` missing samples: a structured-light sensor leaves a shadow
+    /// (no reading) right beside the edge of an object lying on another, and without bridging it the
+    /// lower object would never see the one on top of it.
+    pub fn measure(depth: &[f32], w: usize, h: usize, step: f32, max_gap: usize) -> Self {
         let labels = label_surfaces(depth, w, h, step);
         let count = labels.iter().copied().max().unwrap_or(0) as usize;
         let (mut up, mut border) = (vec![0u32; count + 1], vec![0u32; count + 1]);
-        // Each neighbouring pair once (right and down), counted for both of its surfaces.
+        // Each pair of successive readings (along a row, then a column) once, counted for both of
+        // its surfaces. Adjacent readings of different surfaces always differ by `step` or more;
+        // bridged ones must too, else two objects at one height beside a gap would count.
         let mut count_step = |a: usize, b: usize| {
             let (la, lb) = (labels[a] as usize, labels[b] as usize);
-            if la == 0 || lb == 0 || la == lb {
+            if la == lb || (depth[b] - depth[a]).abs() < step {
                 return;
             }
             border[la] += 1;
@@ -58,16 +66,27 @@ impl Exposure {
                 up[lb] += 1;
             }
         };
-        for y in 0..h {
-            for x in 0..w {
-                let i = y * w + x;
-                if x + 1 < w {
-                    count_step(i, i + 1);
+        let mut scan = |line: &mut dyn Iterator<Item = usize>| {
+            // The last reading seen and how many samples ago.
+            let mut last: Option<(usize, usize)> = None;
+            for i in line {
+                if labels[i] == 0 {
+                    last = last.map(|(a, gap)| (a, gap + 1));
+                    continue;
                 }
-                if y + 1 < h {
-                    count_step(i, i + w);
+                if let Some((a, gap)) = last {
+                    if gap <= max_gap {
+                        count_step(a, i);
+                    }
                 }
+                last = Some((i, 0));
             }
+        };
+        for y in 0..h {
+            scan(&mut (y * w..(y + 1) * w));
+        }
+        for x in 0..w {
+            scan(&mut (x..w * h).step_by(w));
         }
         let exposure =
             up.iter().zip(&border).map(|(&u, &b)| if b == 0 { 1.0 } else { 1.0 - u as f32 / b as f32 }).collect();
@@ -159,7 +178,7 @@ mod tests {
 
     #[test]
     fn the_object_on_top_is_fully_exposed_and_the_one_under_it_partly() {
-        let e = Exposure::measure(&pile(), 20, 12, 0.004);
+        let e = Exposure::measure(&pile(), 20, 12, 0.004, 0);
         assert_eq!(e.at(15.0, 5.0), 1.0, "upper object");
         // Lower object's border: down to the floor along rows 2 and 9 (12 + 12), column 2 (8) and
         // column 13 at rows 2 and 9 (2); up to the upper object from column 9 at rows 3..9 (6) and
@@ -186,9 +205,71 @@ mod tests {
                 d[y * 20 + x] = 0.72;
             }
         }
-        let e = Exposure::measure(&d, 20, 12, 0.004);
+        let e = Exposure::measure(&d, 20, 12, 0.004, 0);
         assert_eq!(e.at(4.0, 5.0), 1.0);
         assert_eq!(e.at(9.0, 5.0), e.at(8.0, 5.0), "a hole sample takes its neighbour's surface");
+
+        // Bridging one missing sample: the lower object (now columns 2..9, rows 2..10) sees the upper
+        // one across the hole in rows 3..9 (6 steps up); rows 2 and 9 cross 5 missing samples, too
+        // many. Down to the floor: rows 1 and 10 over columns 2..9 (7 + 7), column 1 over rows 2..10 (8).
+        let bridged = Exposure::measure(&d, 20, 12, 0.004, 1);
+        let (up, border) = (6.0, 6.0 + 22.0);
+        assert!((bridged.at(4.0, 5.0) - (1.0 - up / border)).abs() < 1e-6, "{}", bridged.at(4.0, 5.0));
+        assert_eq!(bridged.at(15.0, 5.0), 1.0, "upper object");
+    }
+
+    #[test]
+    fn bridged_border_steps_match_a_pairwise_reference() {
+        use rand::{Rng, SeedableRng};
+        let mut rng = rand::rngs::StdRng::seed_from_u64(11);
+        for _ in 0..200 {
+            let (w, h) = (rng.random_range(1..10), rng.random_range(1..10));
+            let max_gap = rng.random_range(0..4);
+            let d: Vec<f32> = (0..w * h)
+                .map(|_| if rng.random_bool(0.3) { f32::NAN } else { 0.7 + 0.003 * rng.random_range(0..8) as f32 })
+                .collect();
+            let e = Exposure::measure(&d, w, h, 0.005, max_gap);
+            let labels = label_surfaces(&d, w, h, 0.005);
+            let count = labels.iter().copied().max().unwrap_or(0) as usize;
+            // Reference: every pair of readings on one row or one column with only missing samples
+            // (at most `max_gap`) between them, on different surfaces and at least a step apart.
+            let (mut up, mut border) = (vec![0u32; count + 1], vec![0u32; count + 1]);
+            let mut pair = |a: usize, b: usize| {
+                let (la, lb) = (labels[a] as usize, labels[b] as usize);
+                if la != 0 && lb != 0 && la != lb && (d[a] - d[b]).abs() >= 0.005 {
+                    border[la] += 1;
+                    border[lb] += 1;
+                    up[if d[b] < d[a] { la } else { lb }] += 1;
+                }
+            };
+            for y in 0..h {
+                for x0 in 0..w {
+                    for x1 in x0 + 1..w.min(x0 + max_gap + 2) {
+                        if (x0 + 1..x1).all(|x| d[y * w + x].is_nan()) {
+                            pair(y * w + x0, y * w + x1);
+                        }
+                    }
+                }
+            }
+            for x in 0..w {
+                for y0 in 0..h {
+                    for y1 in y0 + 1..h.min(y0 + max_gap + 2) {
+                        if (y0 + 1..y1).all(|y| d[y * w + x].is_nan()) {
+                            pair(y0 * w + x, y1 * w + x);
+                        }
+                    }
+                }
+            }
+            for (i, &l) in labels.iter().enumerate() {
+                let l = l as usize;
+                if l == 0 {
+                    continue;
+                }
+                let expected = if border[l] == 0 { 1.0 } else { 1.0 - up[l] as f32 / border[l] as f32 };
+                let (x, y) = ((i % w) as f64, (i / w) as f64);
+                assert!((e.at(x, y) - expected).abs() < 1e-6, "sample {i} of {w}x{h}, gap {max_gap}");
+            }
+        }
     }
 
     #[test]
@@ -244,7 +325,7 @@ mod tests {
                 d[y * w + x] = 0.76;
             }
         }
-        let e = Exposure::measure(&d, w, h, 0.004);
+        let e = Exposure::measure(&d, w, h, 0.004, 0);
         let r = ((41.0f64 * 41.0 - 1.0) / 12.0 + (9.0 - 1.0) / 12.0).sqrt();
         assert_eq!(e.centrality(22.0, 3.0), 1.0);
         let near_end = e.centrality(4.0, 3.0) as f64;
@@ -252,6 +333,6 @@ mod tests {
         assert!(e.centrality(12.0, 3.0) > e.centrality(6.0, 3.0));
         let mut holes = d.clone();
         holes.fill(f32::NAN);
-        assert_eq!(Exposure::measure(&holes, w, h, 0.004).centrality(5.0, 3.0), 1.0, "no surface: no evidence");
+        assert_eq!(Exposure::measure(&holes, w, h, 0.004, 0).centrality(5.0, 3.0), 1.0, "no surface: no evidence");
     }
 }

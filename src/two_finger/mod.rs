@@ -24,7 +24,8 @@
 //! 4. **Priority ordering.** Each candidate's normalised proximity (nearness of its top to the camera
 //!    among the frame's candidates), convex height (1 from twice the insertion depth up), linearity
 //!    the exposure of the surface it grips (how much of that surface's outline is not under
-//!    something nearer, [`exposure`]: not the paper's, it keeps pinned objects down the list) and
+//!    something nearer, also across the sensor's shadows, [`exposure`]: not the paper's, it keeps
+//!    pinned objects down the list) and
 //!    its centrality on that surface (near the middle: a long object gripped at one end swings out;
 //!    not the paper's either) and the levelness of its top across the fingers ([`levelness`]: a
 //!    long object tilted up a wall or across another slips out; ours too) make a weighted mean, the
@@ -200,7 +201,7 @@ pub fn detect(
         params.weight_levelness,
     ];
     let surfaces = if params.weight_exposure > 0.0 || params.weight_centrality > 0.0 {
-        Exposure::measure(&grid.depth, grid.width, grid.height, params.edge_threshold as f32)
+        Exposure::measure(&grid.depth, grid.width, grid.height, params.edge_threshold as f32, geom.edge.max_gap)
     } else {
         Exposure::default()
     };

@@ -32,7 +32,8 @@ pub struct TwoFingerParams {
     /// within it on the far side. Default 0.004.
     pub edge_settle: f64,
     /// Longest run of missing readings (metres along the row) that an edge may bridge. Real sensors
-    /// leave holes right at object borders (shadows); a wider hole breaks the row. Default 0.006.
+    /// leave holes right at object borders (shadows); a wider hole breaks the row. The exposure
+    /// metric looks across holes up to this long too. Default 0.006.
     pub max_hole: f64,
     /// Finger width (metres): the finger's extent along the contact edge, across the closing line.
     /// Default 0.02.
@@ -97,10 +98,11 @@ pub struct TwoFingerParams {
     /// would rank a near noisy spike first.
     pub weight_linearity: f64,
     /// Weight of the gripped surface's exposure in the score (see
-    /// [`exposure`](super::exposure)): an object with another lying on it is pinned. Default 0, the
-    /// paper's three metrics only (and the surfaces are not labelled): on simulated piles a weight of
-    /// 2 moved nugget and potato clearing by about a point and cost banana five, so it is left to the
-    /// tuner (range 0-4).
+    /// [`exposure`](super::exposure)): an object with another lying on it is pinned. Default 2: once
+    /// the exposure looked across the sensor's shadows (the hole a structured-light sensor leaves
+    /// beside an object lying on another; before, the lower object never saw the upper one), top-1 on
+    /// simulated piles (three sets of 80 scenes, seeds 100/200/300) went banana 218 -> 224 of 240
+    /// (`pinned` 9 -> 4), potato 205 -> 206, nugget 187 and cable 217 unchanged; 0 = not measured.
     pub weight_exposure: f64,
     /// Weight of the grasp's centrality on the gripped surface (see
     /// [`exposure`](super::exposure)): a long object gripped near one end swings out of the fingers.
@@ -155,7 +157,7 @@ impl Default for TwoFingerParams {
             weight_proximity: 1.0,
             weight_height: 1.0,
             weight_linearity: 2.0,
-            weight_exposure: 0.0,
+            weight_exposure: 2.0,
             weight_centrality: 1.0,
             weight_levelness: 1.0,
             max_contact_angle_deg: 20.0,
