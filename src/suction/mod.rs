@@ -87,9 +87,11 @@ pub struct StageTimings {
     pub normals: Duration,
     /// Normal variance.
     pub flatness: Duration,
-    /// Flat masks, watershed split and region gathering (of both flatness levels when both ran).
+    /// Flat masks, watershed split and region gathering (of both flatness levels when both ran: the
+    /// sum of the two levels' times, which run side by side, so it can exceed their wall time).
     pub segment: Duration,
-    /// Grade scores and the interference walk of every region (of both levels when both ran).
+    /// Grade scores and the interference walk of every region (of both levels when both ran, summed
+    /// the same way).
     pub walk: Duration,
     /// Ranking and the input-resolution region labels.
     pub output: Duration,
@@ -201,9 +203,12 @@ pub fn detect(
     // misses its first pick wants the rest of the bin's faces as fallbacks).
     let strict = params.strict_variance_threshold;
     let surface = Surface { cloud: &cloud, normals: &normals, variance: &variance, objects_rect, z_ref };
-    let strict_level =
-        (strict > 0.0 && strict < params.variance_threshold).then(|| flat_level(&surface, strict, 0, params));
-    let regular_level = flat_level(&surface, params.variance_threshold, 1, params);
+    // The two levels share only read-only inputs: they run side by side (the watershed within a
+    // level is sequential, so this is what overlaps the segmentation of the two).
+    let (strict_level, regular_level) = rayon::join(
+        || (strict > 0.0 && strict < params.variance_threshold).then(|| flat_level(&surface, strict, 0, params)),
+        || flat_level(&surface, params.variance_threshold, 1, params),
+    );
     let level = match strict_level {
         Some(strict) => strict.followed_by(regular_level),
         None => regular_level,
