@@ -102,7 +102,8 @@ pub struct TwoFingerParams {
     /// the exposure looked across the sensor's shadows (the hole a structured-light sensor leaves
     /// beside an object lying on another; before, the lower object never saw the upper one), top-1 on
     /// simulated piles (three sets of 80 scenes, seeds 100/200/300) went banana 218 -> 224 of 240
-    /// (`pinned` 9 -> 4), potato 205 -> 206, nugget 187 and cable 217 unchanged; 0 = not measured.
+    /// (`slip` 9 -> 4, `pinned` 9 -> 8), potato 205 -> 206, nugget 187 and cable 217 unchanged;
+    /// 0 = not measured.
     pub weight_exposure: f64,
     /// Weight of the grasp's centrality on the gripped surface (see
     /// [`exposure`](super::exposure)): a long object gripped near one end swings out of the fingers.
