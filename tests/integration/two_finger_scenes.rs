@@ -434,3 +434,56 @@ fn real_frame_grasps_land_on_foreground_and_have_no_nan() {
         assert_sane(g);
     }
 }
+
+#[test]
+fn the_exposure_sees_an_object_lying_across_another_through_the_sensors_shadow() {
+    // A 30 mm cylinder along world y, and another along world x lying across it at y = 0.06 (its
+    // axis 45 mm up: on top of the lower one). A structured-light sensor leaves no reading right
+    // beside the upper one's outline: here a 4-pixel band (5 mm) all around it.
+    let r = 0.015;
+    let mut scene = Scene::new().with_floor().with_lying_cylinder(1, [0.0, 0.0], r, 0.2, 0.0).with_lying_cylinder(
+        2,
+        [0.0, 0.06],
+        r,
+        0.2,
+        90.0,
+    );
+    scene.bodies.last_mut().unwrap().pose.translation.z = 3.0 * r;
+    let rendering = render(&scene, &camera());
+    let (w, h) = (rendering.depth.width(), rendering.depth.height());
+    let upper = |x: usize, y: usize| rendering.instance[y * w + x] == 2;
+    let band = 4usize;
+    let mut shadowed = rendering.depth.data().to_vec();
+    for y in 0..h {
+        for x in 0..w {
+            let near_upper = (y.saturating_sub(band)..(y + band + 1).min(h))
+                .any(|v| (x.saturating_sub(band)..(x + band + 1).min(w)).any(|u| upper(u, v)));
+            if near_upper && !upper(x, y) {
+                shadowed[y * w + x] = f32::NAN;
+            }
+        }
+    }
+    let depth = DepthMap::new(w, h, shadowed).unwrap();
+    let mask = objects_of(&depth);
+    // The lower cylinder's own grasps, away from the crossing (the upper one's lie at y 0.06).
+    let on_lower = |g: &&TwoFingerGrasp| {
+        let (x, y) = world_xy(g);
+        x.abs() < 0.01 && y < 0.03
+    };
+    let exposure_of_lower = |depth: &DepthMap, params: &TwoFingerParams| {
+        let found = detect(depth, &intrinsics(), Some(&objects_of(depth)), params).unwrap();
+        found.grasps.iter().find(on_lower).map(|g| g.score_parts.exposure).expect("a grasp on the lower cylinder")
+    };
+    let defaults = TwoFingerParams::default();
+    let no_bridge = TwoFingerParams { max_hole: 0.0, ..defaults.clone() };
+    // Without a shadow the lower cylinder sees the upper one either way.
+    assert!(exposure_of_lower(&rendering.depth, &no_bridge) < 0.95);
+    let bridged = exposure_of_lower(&depth, &defaults);
+    assert!(bridged < 0.95, "the upper cylinder borders the lower one across the shadow: {bridged}");
+    // Looking across no hole at all, the shadow hides the upper cylinder from the lower one.
+    assert_eq!(exposure_of_lower(&depth, &no_bridge), 1.0);
+    // What the score is for: the first grasp is on the upper cylinder.
+    let found = detect(&depth, &intrinsics(), Some(&mask), &defaults).unwrap();
+    let first = found.grasps.first().expect("a grasp");
+    assert!((world_xy(first).1 - 0.06).abs() < 0.02, "{first:?}");
+}
