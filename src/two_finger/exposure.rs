@@ -66,27 +66,11 @@ impl Exposure {
                 up[lb] += 1;
             }
         };
-        let mut scan = |line: &mut dyn Iterator<Item = usize>| {
-            // The last reading seen and how many samples ago.
-            let mut last: Option<(usize, usize)> = None;
-            for i in line {
-                if labels[i] == 0 {
-                    last = last.map(|(a, gap)| (a, gap + 1));
-                    continue;
-                }
-                if let Some((a, gap)) = last {
-                    if gap <= max_gap {
-                        count_step(a, i);
-                    }
-                }
-                last = Some((i, 0));
-            }
-        };
         for y in 0..h {
-            scan(&mut (y * w..(y + 1) * w));
+            successive_readings(y * w..(y + 1) * w, &labels, max_gap, &mut count_step);
         }
         for x in 0..w {
-            scan(&mut (x..w * h).step_by(w));
+            successive_readings((x..w * h).step_by(w), &labels, max_gap, &mut count_step);
         }
         let exposure =
             up.iter().zip(&border).map(|(&u, &b)| if b == 0 { 1.0 } else { 1.0 - u as f32 / b as f32 }).collect();
@@ -144,6 +128,30 @@ impl Exposure {
     /// anything on top) when there is none.
     pub fn at(&self, i: f64, j: f64) -> f32 {
         self.surface_at(i, j).map_or(1.0, |l| self.exposure[l])
+    }
+}
+
+/// Calls `f(a, b)` for each two successive readings `a`, `b` along `line` (sample indices in order)
+/// with at most `max_gap` missing samples (label 0) between them.
+fn successive_readings(
+    line: impl Iterator<Item = usize>,
+    labels: &[u32],
+    max_gap: usize,
+    f: &mut impl FnMut(usize, usize),
+) {
+    // The last reading seen and how many samples ago.
+    let mut last: Option<(usize, usize)> = None;
+    for i in line {
+        if labels[i] == 0 {
+            last = last.map(|(a, gap)| (a, gap + 1));
+            continue;
+        }
+        if let Some((a, gap)) = last {
+            if gap <= max_gap {
+                f(a, i);
+            }
+        }
+        last = Some((i, 0));
     }
 }
 

@@ -464,26 +464,27 @@ fn the_exposure_sees_an_object_lying_across_another_through_the_sensors_shadow()
         }
     }
     let depth = DepthMap::new(w, h, shadowed).unwrap();
-    let mask = objects_of(&depth);
-    // The lower cylinder's own grasps, away from the crossing (the upper one's lie at y 0.06).
-    let on_lower = |g: &&TwoFingerGrasp| {
-        let (x, y) = world_xy(g);
-        x.abs() < 0.01 && y < 0.03
+    let found_in = |depth: &DepthMap, params: &TwoFingerParams| {
+        detect(depth, &intrinsics(), Some(&objects_of(depth)), params).unwrap()
     };
-    let exposure_of_lower = |depth: &DepthMap, params: &TwoFingerParams| {
-        let found = detect(depth, &intrinsics(), Some(&objects_of(depth)), params).unwrap();
+    // The lower cylinder's own grasps, away from the crossing (the upper one's lie at y 0.06).
+    let exposure_of_lower = |found: &TwoFingerDetection| {
+        let on_lower = |g: &&TwoFingerGrasp| {
+            let (x, y) = world_xy(g);
+            x.abs() < 0.01 && y < 0.03
+        };
         found.grasps.iter().find(on_lower).map(|g| g.score_parts.exposure).expect("a grasp on the lower cylinder")
     };
     let defaults = TwoFingerParams::default();
     let no_bridge = TwoFingerParams { max_hole: 0.0, ..defaults.clone() };
     // Without a shadow the lower cylinder sees the upper one either way.
-    assert!(exposure_of_lower(&rendering.depth, &no_bridge) < 0.95);
-    let bridged = exposure_of_lower(&depth, &defaults);
+    assert!(exposure_of_lower(&found_in(&rendering.depth, &no_bridge)) < 0.95);
+    let found = found_in(&depth, &defaults);
+    let bridged = exposure_of_lower(&found);
     assert!(bridged < 0.95, "the upper cylinder borders the lower one across the shadow: {bridged}");
     // Looking across no hole at all, the shadow hides the upper cylinder from the lower one.
-    assert_eq!(exposure_of_lower(&depth, &no_bridge), 1.0);
+    assert_eq!(exposure_of_lower(&found_in(&depth, &no_bridge)), 1.0);
     // What the score is for: the first grasp is on the upper cylinder.
-    let found = detect(&depth, &intrinsics(), Some(&mask), &defaults).unwrap();
     let first = found.grasps.first().expect("a grasp");
     assert!((world_xy(first).1 - 0.06).abs() < 0.02, "{first:?}");
 }
