@@ -33,6 +33,39 @@ pub struct TwoFingerGrasp {
     /// The score's normalised parts, each in [0, 1]: proximity, convex height, linearity.
     #[serde(default)]
     pub score_parts: ScoreParts,
+    /// Unit direction the hand moves along to reach the grasp (camera frame, from the flange toward
+    /// the finger tips). The estimators always write it; absent (grasps written before the field
+    /// existed) means the optical axis, `[0, 0, 1]`: see [`TwoFingerGrasp::approach_dir`].
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub approach: Option<[f64; 3]>,
+    /// Unit closing direction (camera frame, from the first finger toward the second), perpendicular
+    /// to `approach`. The estimators always write it; absent means `angle` turned into the image
+    /// plane: see [`TwoFingerGrasp::closing_dir`].
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub closing: Option<[f64; 3]>,
+}
+
+impl TwoFingerGrasp {
+    /// The approach, `[0, 0, 1]` (the optical axis) where the grasp does not carry one.
+    pub fn approach_dir(&self) -> [f64; 3] {
+        self.approach.unwrap_or([0.0, 0.0, 1.0])
+    }
+
+    /// The closing direction; where the grasp does not carry one, the image direction `angle`
+    /// turned into the camera frame with the focal lengths `fx`, `fy` (pixels): `(cos / fx, sin /
+    /// fy, 0)`, normalised.
+    pub fn closing_dir(&self, fx: f64, fy: f64) -> [f64; 3] {
+        self.closing.unwrap_or_else(|| image_direction(self.angle, fx, fy))
+    }
+}
+
+/// The camera-frame unit direction of the image direction `angle` (radians, from +u toward +v) for
+/// focal lengths `fx`, `fy` (pixels): a step `(cos, sin)` in pixels is `(cos / fx, sin / fy)` in
+/// metres per metre of depth.
+pub fn image_direction(angle: f64, fx: f64, fy: f64) -> [f64; 3] {
+    let (x, y) = (angle.cos() / fx, angle.sin() / fy);
+    let n = x.hypot(y);
+    [x / n, y / n, 0.0]
 }
 
 /// The normalised parts that make a two-finger grasp's score.

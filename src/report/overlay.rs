@@ -201,6 +201,8 @@ mod tests {
             object_width: 0.04,
             z_top: 0.76,
             score_parts: ScoreParts::default(),
+            approach: None,
+            closing: None,
         }
     }
 

@@ -294,6 +294,8 @@ pub fn detect(
             object_width: g.pair.object_width,
             z_top: g.pair.z_top as f64,
             score_parts: parts,
+            approach: Some([0.0, 0.0, 1.0]),
+            closing: Some(crate::grasp::image_direction(g.angle, intrinsics.fx, intrinsics.fy)),
         };
         // Every field comes from readings that exist, but extreme (valid) intrinsics can overflow
         // a position or a width to infinity (examples/fuzz_inputs found such intrinsics files): such
@@ -333,6 +335,8 @@ fn all_finite(g: &TwoFingerGrasp) -> bool {
         .iter()
         .chain(&g.position)
         .chain(&[p.proximity, p.height, p.linearity, p.exposure, p.centrality, p.levelness])
+        .chain(g.approach.iter().flatten())
+        .chain(g.closing.iter().flatten())
         .all(|x| x.is_finite())
 }
 

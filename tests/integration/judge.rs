@@ -47,6 +47,8 @@ fn two_finger(cam: &Camera, at: [f32; 3], closing: [f32; 3], opening: f64) -> Tw
         object_width: 0.0,
         z_top: 0.0,
         score_parts: ScoreParts::default(),
+        approach: None,
+        closing: None,
     }
 }
 

@@ -78,9 +78,18 @@ impl Gripper {
         }
         let hand = &p.two_finger;
         let k = camera.intrinsics;
-        // An image direction (cos, sin) in pixels is (cos / fx, sin / fy) in the camera frame.
-        let d_cam = Vector::new((g.angle.cos() / k.fx) as f32, (g.angle.sin() / k.fy) as f32, 0.0).normalize();
-        let a = placement.direction(camera.pose.rotation * Vector::Z);
+        // The grasp's own approach and closing line (camera frame); a grasp without them approaches
+        // along the optical axis and closes along its image angle.
+        let [ax, ay, az] = g.approach_dir();
+        let [dx, dy, dz] = g.closing_dir(k.fx, k.fy);
+        let a_cam = Vector::new(ax as f32, ay as f32, az as f32).normalize();
+        // Closing perpendicular to the approach (it is, up to rounding, for the estimators' grasps).
+        let d_cam = Vector::new(dx as f32, dy as f32, dz as f32);
+        let d_cam = (d_cam - a_cam * d_cam.dot(a_cam)).normalize();
+        if !(a_cam.is_finite() && d_cam.is_finite()) {
+            return None;
+        }
+        let a = placement.direction(camera.pose.rotation * a_cam);
         let d = placement.direction(camera.pose.rotation * d_cam);
         let e = a.cross(d);
         let centre =
