@@ -86,6 +86,9 @@ impl CsvRow for TwoFingerGrasp {
             "exposure_part",
             "centrality_part",
             "levelness_part",
+            "approach_x",
+            "approach_y",
+            "approach_z",
         ]
     }
     fn row(&self) -> Vec<String> {
@@ -114,6 +117,7 @@ impl CsvRow for TwoFingerGrasp {
             ]
             .map(f),
         );
+        r.extend(self.approach_dir().map(f));
         r
     }
 }

@@ -272,15 +272,36 @@ pub fn detect(
     let mut grasps = Vec::with_capacity(kept.len().min(params.max_candidates));
     let mut support = Vec::with_capacity(grasps.capacity());
     let nearest = body::nearest_reading(&grid).unwrap_or(frame.nearest as f32);
+    let tilts = params.approach_tilts();
     for (k, count) in kept {
         let i = order[k];
         let (g, (score, parts)) = (&raw[i], scored[i]);
         // The whole hand must fit, not only the fingers: a body landing on a taller neighbour or a
         // bin wall refuses the grasp (the merged-away candidates are not revisited: a neighbour
         // that blocks the best of a cluster blocks its near copies too).
-        if !body::body_clear(&grid, intrinsics, &body, g.position, g.angle, nearest) {
-            continue;
-        }
+        // Where the body cannot come straight down (a bin wall beside the object, a taller
+        // neighbour), the hand tilts about the closing line, the smallest tilt that fits first.
+        let tilt = match body::body_blocker(&grid, intrinsics, &body, g.position, g.angle, nearest) {
+            None => 0.0,
+            Some(blocker) => {
+                // What blocked one tilt is tried first at the next (a wall blocks most of them).
+                let mut witnesses = vec![blocker];
+                let fits = |t: &&f64| {
+                    let hand = body::TiltedHand::new(&body, intrinsics, g.position, g.angle, g.pair.opening, **t);
+                    match hand.blocker(&grid, intrinsics, nearest, &witnesses) {
+                        None => true,
+                        Some(i) => {
+                            witnesses.push(i);
+                            false
+                        }
+                    }
+                };
+                match tilts.iter().find(fits) {
+                    Some(&t) => t,
+                    None => continue,
+                }
+            }
+        };
         let grasp = TwoFingerGrasp {
             rank: grasps.len() + 1,
             u: g.u,
@@ -294,7 +315,7 @@ pub fn detect(
             object_width: g.pair.object_width,
             z_top: g.pair.z_top as f64,
             score_parts: parts,
-            approach: Some([0.0, 0.0, 1.0]),
+            approach: Some(body::tilted_approach(g.angle, tilt, intrinsics)),
             closing: Some(crate::grasp::image_direction(g.angle, intrinsics.fx, intrinsics.fy)),
         };
         // Every field comes from readings that exist, but extreme (valid) intrinsics can overflow

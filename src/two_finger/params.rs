@@ -133,6 +133,14 @@ pub struct TwoFingerParams {
     /// close closes on the same spot of the same object); 0 = keep every merged grasp. Not tuned:
     /// top-1 scoring cannot see the fallbacks.
     pub min_separation: f64,
+    /// Largest tilt (degrees) of the approach away from the optical axis, about the closing line,
+    /// that the estimator may plan where the whole hand does not fit straight down (a bin wall or a
+    /// taller neighbour inside the body's footprint). Tilts are tried in 10-degree steps, smallest
+    /// first, each way: the contacts and the squeeze stay where they were, the body swings away.
+    /// Default 30: within the wrist range of any six-axis arm, and the 30-degree limit common in
+    /// bin-picking cells (beyond it the wrist nears the wall it avoids). Not tuned: it is what the
+    /// robot can do, not a threshold. 0 = straight down only, the paper's hand.
+    pub max_tilt_deg: f64,
     /// At most this many ranked grasps are returned (after merging). Default 1000.
     pub max_candidates: usize,
 }
@@ -164,12 +172,20 @@ impl Default for TwoFingerParams {
             linearity_tolerance: 0.002,
             working_resolution: 0.002,
             min_separation: 0.02,
+            max_tilt_deg: 30.0,
             max_candidates: 1000,
         }
     }
 }
 
 impl TwoFingerParams {
+    /// The approach tilts (radians) tried where the hand does not fit straight down, in the order
+    /// tried: 10, -10, 20, -20, ... degrees up to `max_tilt_deg`.
+    pub fn approach_tilts(&self) -> Vec<f64> {
+        let steps = (self.max_tilt_deg / 10.0 + 1e-9).floor() as usize;
+        (1..=steps).flat_map(|k| [k as f64 * 10.0, -(k as f64) * 10.0]).map(f64::to_radians).collect()
+    }
+
     /// The searched closing directions in radians: `k * angle_step` for every k with the angle in [0, pi).
     pub fn angles(&self) -> Vec<f64> {
         let step = self.angle_step_deg;
@@ -227,6 +243,7 @@ impl TwoFingerParams {
             "linearity_tolerance" => &mut self.linearity_tolerance,
             "working_resolution" => &mut self.working_resolution,
             "min_separation" => &mut self.min_separation,
+            "max_tilt_deg" => &mut self.max_tilt_deg,
             // The hand's scalars, as `hand.finger_width` or plainly `finger_width`.
             other => return self.hand.field(other.strip_prefix("hand.").unwrap_or(other)),
         })
@@ -339,6 +356,7 @@ impl Tunable for TwoFingerParams {
         check_range(t, "linearity_tolerance", self.linearity_tolerance, 1e-5, 0.1)?;
         check_range(t, "working_resolution", self.working_resolution, 0.0, 0.05)?;
         check_range(t, "min_separation", self.min_separation, 0.0, 1.0)?;
+        check_range(t, "max_tilt_deg", self.max_tilt_deg, 0.0, 60.0)?;
         check_range(t, "max_candidates", self.max_candidates as f64, 1.0, 1e7)?;
         Ok(())
     }

@@ -169,6 +169,34 @@ fn tips_deeper_below_the_top_than_the_fingers_are_long_push_the_palm_into_it() {
     assert_eq!(judge_two_finger(&deep, &tall, &cam, &long), Verdict::success(1));
 }
 
+#[test]
+fn a_body_blocked_by_a_bin_wall_clears_it_when_the_hand_tilts_away() {
+    let cam = camera();
+    let p = JudgeParams::default(); // body 130 x 60 mm, 40 mm fingers
+                                    // A 150 mm bin wall 5 mm beside the cube's +y face (inner face at y = 0.025): the 20 mm fingers
+                                    // (y in +-10 mm) fit, the 60 mm body (y up to 30 mm) lands on the wall.
+    let s = lone_box().with_box_on_floor(ENVIRONMENT, [0.0, 0.03], [0.3, 0.01, 0.15], 0.0);
+    let straight = two_finger(&cam, [0.0, 0.0, 0.02], X, 0.06);
+    assert_eq!(reason(judge_two_finger(&straight, &s, &cam, &p)), Some(FailureReason::FingerCollision));
+    // Tilted about the closing line so the hand moves toward +y on the way down: the body's
+    // underside corner nearest the wall is at 30 cos(t) - 40 sin(t) mm: 14.5 mm at 20 degrees,
+    // clear of the wall; the same tilt toward the wall puts the body deeper into it.
+    let tilted = |deg: f32| {
+        let t = deg.to_radians();
+        let a = cam.pose.rotation.inverse() * Vector::new(0.0, t.sin(), -t.cos());
+        let d = cam.pose.rotation.inverse() * Vector::from(X);
+        TwoFingerGrasp {
+            approach: Some([a.x as f64, a.y as f64, a.z as f64]),
+            closing: Some([d.x as f64, d.y as f64, d.z as f64]),
+            ..straight.clone()
+        }
+    };
+    assert_eq!(judge_two_finger(&tilted(20.0), &s, &cam, &p), Verdict::success(1));
+    assert_eq!(reason(judge_two_finger(&tilted(-20.0), &s, &cam, &p)), Some(FailureReason::FingerCollision));
+    // 3 degrees leave the corner at 27.9 mm: still on the wall.
+    assert_eq!(reason(judge_two_finger(&tilted(3.0), &s, &cam, &p)), Some(FailureReason::FingerCollision));
+}
+
 /// A banana-like bar: a lying cylinder, 18 cm long, 36 mm thick, 120 g, axis along world y.
 fn banana() -> Scene {
     let s = Scene::new().with_floor().with_lying_cylinder(1, [0.0, 0.0], 0.018, 0.18, 0.0);

@@ -249,6 +249,44 @@ fn box_wedged_between_tall_walls_has_no_grasp_but_with_room_it_has() {
     );
 }
 
+#[test]
+fn a_cube_beside_a_bin_wall_is_gripped_with_the_hand_tilted_away_from_it() {
+    // A 40 mm cube 5 mm from a 150 mm bin wall (200 mm thick, too wide to grip) on its +y side.
+    let scene = Scene::new().with_floor().with_box_on_floor(1, [0.0, 0.0], [0.04, 0.04, 0.04], 0.0).with_box_on_floor(
+        2,
+        [0.0, 0.025 + 0.1],
+        [0.4, 0.2, 0.15],
+        0.0,
+    );
+    let on_cube = |g: &&TwoFingerGrasp| {
+        let (x, y) = world_xy(g);
+        x.abs() < 0.02 && y.abs() < 0.02
+    };
+    // Straight down only (the paper's hand): closing toward the wall leaves no room for the
+    // finger in the 5 mm gap, and closing along it puts the 60 mm body on the wall unless the
+    // grasp moves at least 5 mm off the cube's centre, away from the wall (30 mm half-width).
+    let straight = TwoFingerParams { max_tilt_deg: 0.0, ..TwoFingerParams::default() };
+    let (_, found) = detect_scene(&scene, &straight);
+    assert!(found.grasps.iter().filter(on_cube).all(|g| world_xy(g).1 < -0.005 + 1e-3), "{:?}", found.grasps);
+    // With tilts: the cube is gripped at its centre along the wall, the hand moving toward the
+    // wall on the way down (world +y, camera -y) so that its body swings away from it, by at
+    // least the 7 degrees the body's corner needs (30 cos t - 40 sin t < 25 mm); the judge agrees.
+    let (_, found) = detect_scene(&scene, &TwoFingerParams::default());
+    let best = found.grasps.iter().find(on_cube).expect("a grasp on the cube");
+    assert!(line_diff(best.angle, 0.0) < 0.1, "closes along the wall: {best:?}");
+    assert!(world_xy(best).1.abs() < 0.003, "at the centre: {best:?}");
+    let a = best.approach_dir();
+    let tilt = a[2].acos().to_degrees();
+    assert!(a[1] < 0.0 && (7.0..=30.0 + 1e-9).contains(&tilt), "tilted {tilt} deg away from the wall: {best:?}");
+    assert_eq!(judge_two_finger(best, &scene, &camera(), &JudgeParams::default()), Verdict::success(1), "{best:?}");
+    // An untilted grasp still says so: every grasp off the wall's reach approaches straight down.
+    assert!(
+        found.grasps.iter().filter(|g| g.approach_dir()[2] < 1.0).all(|g| world_xy(g).1 > -0.08),
+        "{:?}",
+        found.grasps
+    );
+}
+
 /// A hand whose body and flange are no wider than its open fingers: only the fingers need room.
 fn slim_body() -> TwoFingerHand {
     TwoFingerHand { body_length: 0.105, body_width: 0.02, flange_radius: 0.01, ..TwoFingerHand::default() }
