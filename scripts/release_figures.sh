@@ -6,6 +6,8 @@
 # no tuning run and no development decision looks at them; develop on seeds 100-300 instead.
 #
 #   bash scripts/release_figures.sh [SCENES]      # default 20 piles a type
+#   RELEASE_TYPES="nugget potato" bash scripts/release_figures.sh   # re-evaluate only these types
+#                                                 # (the table reads the others' earlier JSON)
 #
 # Writes reports/release/TYPE-{default,tuned}.json (`eval --summary`) and prints a Markdown table.
 set -euo pipefail
@@ -15,7 +17,7 @@ seed="${RELEASE_SEED:-9000}"
 cargo build --release --locked --quiet
 out=reports/release
 mkdir -p "$out"
-for type in nugget potato banana cable flat_cable soap_bottle mayo_packet plastic_part hinge; do
+for type in ${RELEASE_TYPES:-nugget potato banana cable flat_cable soap_bottle mayo_packet plastic_part hinge}; do
     ./target/release/grasptune eval --object "$type" --scenes "$scenes" --scene-seed "$seed" \
         --summary "$out/$type-default.json" > /dev/null
     ./target/release/grasptune eval --object "$type" --scenes "$scenes" --scene-seed "$seed" \

@@ -96,6 +96,16 @@ pub fn two_finger_overlay(
         draw_line_segment_mut(&mut img, (left.0 as f32, left.1 as f32), (right.0 as f32, right.1 as f32), LINE);
         rect(&mut img, left, d, along, across, LEFT);
         rect(&mut img, right, d, along, across, RIGHT);
+        // A tilted hand: a line from the centre toward where it comes from (80 mm of its
+        // approach, projected), as suction draws its tool; an untilted one has none.
+        let a = g.approach_dir();
+        if a[2] < 1.0 - 1e-9 {
+            let back = [g.position[0] - a[0] * 0.08, g.position[1] - a[1] * 0.08, g.position[2] - a[2] * 0.08];
+            if back[2] > 1e-3 {
+                let [bu, bv] = k.project(back);
+                draw_line_segment_mut(&mut img, (g.u as f32, g.v as f32), (bu as f32, bv as f32), LABEL);
+            }
+        }
         label(&mut img, right.0 + 3.0, right.1 - size as f64 / 2.0, &g.rank.to_string(), size);
     }
     img
@@ -221,6 +231,22 @@ mod tests {
         assert_eq!(*img.get_pixel(91, 50), LEFT);
         assert_eq!(*img.get_pixel(109, 50), RIGHT);
         assert_eq!(*img.get_pixel(100, 50), LINE);
+    }
+
+    #[test]
+    fn a_tilted_two_finger_grasp_shows_where_its_hand_comes_from() {
+        let d = DepthMap::filled(200, 100, 0.8).unwrap();
+        let k = Intrinsics::new(200, 100, 200.0, 200.0, 99.5, 49.5).unwrap();
+        let finger = FingerShape { width: 0.02, thickness: 0.01 };
+        let t = 30f64.to_radians();
+        let tilted = TwoFingerGrasp { approach: Some([0.0, t.sin(), t.cos()]), ..grasp(1, 99.5, 49.5, 0.0) };
+        // 80 mm back along the approach: (0, -0.04, 0.731) m, image v = 49.5 - 200 * 0.04 / 0.731
+        // = 38.6: a line straight up from the centre.
+        let img = two_finger_overlay(&d, &k, None, &[tilted], finger);
+        let drawn = |img: &RgbImage| (98..=101).any(|u| *img.get_pixel(u, 41) == LABEL);
+        assert!(drawn(&img));
+        let straight = two_finger_overlay(&d, &k, None, &[grasp(1, 99.5, 49.5, 0.0)], finger);
+        assert!(!drawn(&straight));
     }
 
     #[test]
