@@ -467,15 +467,7 @@ fn named_error(e: grasptune::Error, path: &Path) -> Result<Outcome, String> {
 /// The workspace (floor removal) and both estimators with `config` on an accepted input: any error
 /// is fine (the frame may be unusable), a panic is not (the caller catches it).
 fn estimators(depth: &DepthMap, k: &Intrinsics, mask: Option<&Mask>, config: &Config) -> Result<(), String> {
-    let ws = Workspace {
-        roi: None,
-        mask: mask.cloned(),
-        min_depth: None,
-        max_depth: None,
-        background: None,
-        background_threshold: 0.02,
-        floor: Some(FloorRemoval::new(0.005)),
-    };
+    let ws = Workspace { mask: mask.cloned(), floor: Some(FloorRemoval::new(0.005)), ..Workspace::default() };
     let objects = match ws.validate(depth.width(), depth.height()).and_then(|()| ws.object_mask(depth, k)) {
         Ok(m) => m,
         Err(_) => Mask::filled(depth.width(), depth.height(), true),

@@ -448,7 +448,16 @@ impl WorkspaceArgs<'_, '_> {
             .map(|t| metres("remove_floor", t, true))
             .transpose()?
             .map(|threshold| FloorRemoval { seed: self.floor_seed, ..FloorRemoval::new(threshold) });
-        let ws = Workspace { roi, mask, min_depth, max_depth, background, background_threshold, floor };
+        let ws = Workspace {
+            roi,
+            mask,
+            min_depth,
+            max_depth,
+            background,
+            background_threshold,
+            background_holes_are_objects: false,
+            floor,
+        };
         ws.validate(w, h).map_err(lib_err)?;
         Ok(ws)
     }

@@ -117,6 +117,10 @@ pub struct WorkspaceArgs {
     /// With --background: a pixel is an object where it is nearer than the background by more than M.
     #[arg(long, default_value_t = 0.02, value_name = "M")]
     pub background_threshold: f32,
+    /// With --background: pixels where the empty-bin frame has no reading nearby count as objects
+    /// (the older rule). By default they are background: no evidence that anything was added there.
+    #[arg(long)]
+    pub background_holes_are_objects: bool,
     /// Find the bin floor as the dominant plane (RANSAC) and treat points within M of it as background.
     #[arg(long, value_name = "M")]
     pub remove_floor: Option<f32>,
@@ -153,6 +157,7 @@ impl WorkspaceArgs {
             max_depth: self.max_depth,
             background,
             background_threshold: self.background_threshold,
+            background_holes_are_objects: self.background_holes_are_objects,
             floor,
         };
         ws.validate(w, h)?;

@@ -6,8 +6,13 @@
 //! the *nearest* background reading within [`HOLE_RADIUS`] pixels: foreground iff nearer than that
 //! by more than the threshold, which is conservative (a wall that happens to read this time is at
 //! about the depth of its readable neighbours, so it stays background). Where the background has
-//! no reading anywhere in that window there is no evidence either way and the pixel is kept as
-//! foreground; the other workspace criteria (ROI, depth range, floor) still apply to it.
+//! no reading anywhere in that window there is no evidence that anything was added there, and the
+//! pixel is background: such wide holes are where the sensor never reads (outside the tote, beyond
+//! its range, a black or steep surface), and counting them as objects put a suction cup's top grasps
+//! on the floor around the tote in the ARC frames. This is the ARC baselines' rule (a pixel is
+//! foreground by depth only where the background has a reading). `holes_are_objects` keeps the older
+//! rule (such pixels foreground, the other workspace criteria deciding), for an empty-bin frame that
+//! misses parts of the bin itself.
 
 use rayon::prelude::*;
 
@@ -16,8 +21,10 @@ use super::map::{DepthMap, Mask};
 /// Half-size (pixels) of the window searched for background readings around a background hole.
 pub const HOLE_RADIUS: usize = 5;
 
-/// Foreground pixels of `frame` against `background` (same size, checked by the caller).
-pub fn foreground(frame: &DepthMap, background: &DepthMap, threshold: f32) -> Mask {
+/// Foreground pixels of `frame` against `background` (same size, checked by the caller);
+/// `holes_are_objects`: where the background has no reading within [`HOLE_RADIUS`], the pixel is
+/// foreground (else background, the default).
+pub fn foreground(frame: &DepthMap, background: &DepthMap, threshold: f32, holes_are_objects: bool) -> Mask {
     let (w, h) = (frame.width(), frame.height());
     let needs_fill = frame.data().iter().zip(background.data()).any(|(z, b)| !z.is_nan() && b.is_nan());
     let nearest_bg = needs_fill.then(|| min_filter(background, HOLE_RADIUS));
@@ -31,10 +38,13 @@ pub fn foreground(frame: &DepthMap, background: &DepthMap, threshold: f32) -> Ma
             *o = if !b.is_nan() {
                 b - z > threshold
             } else {
-                // The nearest background reading in the window; +inf when the window has none,
-                // so the pixel is kept as foreground.
+                // The nearest background reading in the window; +inf when the window has none.
                 let near = near_row.expect("computed when a hole exists")[u];
-                near - z > threshold
+                if near.is_finite() {
+                    near - z > threshold
+                } else {
+                    holes_are_objects
+                }
             };
         }
     });
@@ -108,11 +118,27 @@ mod tests {
         frame[5 * 20 + 5] = 0.89; // only 1 cm nearer than the nearest background reading
         frame[10 * 20 + 10] = 0.95; // 5 cm nearer than a valid background reading
         let frame = DepthMap::new(20, 20, frame).unwrap();
-        let fg = foreground(&frame, &bg, 0.02);
+        let fg = foreground(&frame, &bg, 0.02, false);
         assert!(!fg.at(5, 5), "hole pixel not clearly in front of its neighbours");
         assert!(fg.at(10, 10));
         assert!(!fg.at(12, 12), "1 cm in front is within the threshold");
         // Column 0 is > HOLE_RADIUS from every reading? No: reading at u = 3 is within 5 px.
         assert!(!fg.at(0, 0));
+    }
+
+    #[test]
+    fn a_pixel_where_the_background_never_reads_is_background_unless_asked_otherwise() {
+        // Background: no reading in columns 0..12 (more than HOLE_RADIUS = 5 from column 12), 1.0 m
+        // elsewhere; the frame reads 0.8 m everywhere: 20 cm nearer than the background.
+        let bg: Vec<f32> = (0..400).map(|i| if i % 20 < 12 { f32::NAN } else { 1.0 }).collect();
+        let bg = DepthMap::new(20, 20, bg).unwrap();
+        let frame = DepthMap::filled(20, 20, 0.8).unwrap();
+        let fg = foreground(&frame, &bg, 0.02, false);
+        // Column 6 is 6 px from the first reading (column 12): no evidence, background.
+        assert!(!fg.at(6, 10) && !fg.at(0, 0));
+        // Column 7 is within 5 px of a reading: compared with it, foreground.
+        assert!(fg.at(7, 10) && fg.at(15, 10));
+        let old_rule = foreground(&frame, &bg, 0.02, true);
+        assert!(old_rule.at(6, 10) && old_rule.at(0, 0) && old_rule.at(15, 10));
     }
 }

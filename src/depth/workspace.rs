@@ -35,6 +35,9 @@ pub struct Workspace {
     pub background: Option<DepthMap>,
     /// How much nearer than the background a pixel must be to be foreground (metres).
     pub background_threshold: f32,
+    /// Pixels where the background has no reading near them count as objects (the older rule; the
+    /// default is background: see [`super::background`]).
+    pub background_holes_are_objects: bool,
     /// Remove the dominant plane (the bin floor) and everything behind it.
     pub floor: Option<FloorRemoval>,
 }
@@ -50,6 +53,7 @@ impl Default for Workspace {
             max_depth: None,
             background: None,
             background_threshold: 0.02,
+            background_holes_are_objects: false,
             floor: None,
         }
     }
@@ -161,7 +165,7 @@ impl Workspace {
             }
         }
         if let Some(bg) = &self.background {
-            mask = mask.and(&foreground(depth, bg, self.background_threshold))?;
+            mask = mask.and(&foreground(depth, bg, self.background_threshold, self.background_holes_are_objects))?;
         }
         Ok(mask)
     }
