@@ -5,6 +5,8 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 root="$PWD"
+# Build products: an exported CARGO_TARGET_DIR (a worktree's own) or the repository's target/.
+target_dir="${CARGO_TARGET_DIR:-$root/target}"
 export CARGO_TERM_COLOR="${CARGO_TERM_COLOR:-never}"
 # Property tests draw their cases from this seed, so the suite gives the same verdict on every run
 # (failures found are kept in proptest-regressions/ and replayed first). Set another to explore.
@@ -34,6 +36,6 @@ cargo test --workspace --doc --locked
 
 # Python: the bindings are a workspace member built with the same features and dev profile, so
 # `maturin develop` reuses what the Rust tests built.
-CARGO_TARGET_DIR="$root/target" "$venv/bin/maturin" develop --quiet -m python/Cargo.toml
+CARGO_TARGET_DIR="$target_dir" "$venv/bin/maturin" develop --quiet -m python/Cargo.toml
 # The CLI-comparison tests run the binary that cargo test built.
-GRASPTUNE_BIN="$root/target/debug/grasptune" "$venv/bin/pytest" -q python/tests
+GRASPTUNE_BIN="$target_dir/debug/grasptune" "$venv/bin/pytest" -q python/tests

@@ -11,7 +11,7 @@ use serde::{Deserialize, Serialize};
 use crate::error::{Error, Result};
 use crate::hand::{SuctionHand, TwoFingerHand};
 use crate::params::Tunable;
-use crate::sim::ObjectKind;
+use crate::sim::{Hand, ObjectKind};
 use crate::suction::SuctionParams;
 use crate::two_finger::TwoFingerParams;
 
@@ -100,6 +100,75 @@ impl Config {
         }
     }
 
+    /// The keys of `hand`'s parameter table with their values, the hardware keys of its `hand`
+    /// sub-table among them under their plain names (`cup_radius`, `finger_width`): the names
+    /// [`Config::with_overrides`] takes.
+    pub fn hand_keys(&self, hand: Hand) -> toml::Table {
+        let mut table = self.hand_table(hand);
+        if let Some(toml::Value::Table(hw)) = table.remove("hand") {
+            table.extend(hw);
+        }
+        table
+    }
+
+    /// `hand`'s parameter table as TOML (the `hand` sub-table nested, as in a file).
+    fn hand_table(&self, hand: Hand) -> toml::Table {
+        match hand {
+            Hand::TwoFinger => toml::Table::try_from(&self.two_finger),
+            Hand::Suction => toml::Table::try_from(&self.suction),
+        }
+        .expect("parameters serialise to a table")
+    }
+
+    /// This config with keys of `hand`'s table set as a config file's table would set them, then
+    /// that table validated: what keyword overrides (the Python `detect_*(..., edge_threshold=...)`)
+    /// mean. A hardware key of the `hand` sub-table may be named plainly (`cup_radius`). Integral
+    /// floats are taken for integer keys (as a float-valued search gives them). An unknown key, a
+    /// sub-table, a non-finite number, an ill-typed or out-of-range value is an error naming
+    /// `table.key`.
+    pub fn with_overrides(&self, hand: Hand, overrides: &[(String, toml::Value)]) -> Result<Config> {
+        let name = hand_table_name(hand);
+        let mut table = self.hand_table(hand);
+        let mut out = self.clone();
+        for (key, value) in overrides {
+            let in_hand = !table.contains_key(key)
+                && table.get("hand").and_then(toml::Value::as_table).is_some_and(|h| h.contains_key(key));
+            let path = if in_hand { format!("{name}.hand.{key}") } else { format!("{name}.{key}") };
+            let slot = if in_hand {
+                table.get_mut("hand").and_then(toml::Value::as_table_mut).and_then(|h| h.get_mut(key))
+            } else {
+                table.get_mut(key)
+            };
+            let Some(slot) = slot.filter(|v| !v.is_table()) else {
+                let mut known: Vec<String> = self.hand_keys(hand).keys().cloned().collect();
+                known.sort_unstable();
+                return Err(Error::param(path, format!("unknown {name} parameter (known: {})", known.join(", "))));
+            };
+            let value = match value {
+                toml::Value::Float(x) if !x.is_finite() => {
+                    return Err(Error::param(path, format!("must be a finite number, got {x}")))
+                }
+                toml::Value::Float(x) if slot.is_integer() && x.fract() == 0.0 && *x >= 0.0 => {
+                    toml::Value::Integer(*x as i64)
+                }
+                v => v.clone(),
+            };
+            *slot = value;
+            // Read back after each key, so that a value of the wrong type is named by its own key.
+            let parsed = toml::Value::Table(table.clone());
+            let bad = |e: toml::de::Error| Error::param(path.clone(), e.message().trim().replace('\n', " "));
+            match hand {
+                Hand::TwoFinger => out.two_finger = parsed.try_into().map_err(bad)?,
+                Hand::Suction => out.suction = parsed.try_into().map_err(bad)?,
+            }
+        }
+        match hand {
+            Hand::TwoFinger => out.two_finger.validate()?,
+            Hand::Suction => out.suction.validate()?,
+        }
+        Ok(out)
+    }
+
     /// Checks both parameter tables.
     pub fn validate(&self) -> Result<()> {
         self.two_finger.validate()?;
@@ -109,6 +178,14 @@ impl Config {
     /// The config as TOML text.
     pub fn to_toml(&self) -> String {
         toml::to_string_pretty(self).expect("config serialises")
+    }
+}
+
+/// The config table of `hand`'s estimator.
+fn hand_table_name(hand: Hand) -> &'static str {
+    match hand {
+        Hand::TwoFinger => TwoFingerParams::TABLE,
+        Hand::Suction => SuctionParams::TABLE,
     }
 }
 
@@ -212,6 +289,45 @@ mod tests {
         let err = Config::parse_over(Path::new("c.toml"), "[suction]\ncup_radus = 0.02\n", &base).unwrap_err();
         assert!(err.to_string().contains("cup_radus") && err.to_string().contains("line 2"), "{err}");
         assert_eq!(Config::load_for(None, None).unwrap(), Config::default());
+    }
+
+    #[test]
+    fn overrides_set_keys_as_a_table_would_and_name_the_bad_one() {
+        let base = Config::for_object(Some(ObjectKind::SoapBottle));
+        let set = |hand, key: &str, v: toml::Value| base.with_overrides(hand, &[(key.to_string(), v)]);
+        let c = set(Hand::Suction, "variance_threshold", 0.01.into()).unwrap();
+        assert_eq!(c.suction.variance_threshold, 0.01);
+        assert_eq!(c.suction.hand.cup_radius, 0.015, "the base's cup is kept");
+        assert_eq!(c.two_finger, base.two_finger, "the other table is untouched");
+        // A hand key by its plain name, as `hand_keys` lists it.
+        let c = set(Hand::Suction, "cup_radius", 0.02.into()).unwrap();
+        assert_eq!(c.suction.hand.cup_radius, 0.02);
+        assert!(base.hand_keys(Hand::Suction).contains_key("cup_radius"));
+        assert!(!base.hand_keys(Hand::Suction).contains_key("hand"));
+        // The same as the config file that sets the same key.
+        let file = Config::parse_over(Path::new("c.toml"), "[suction]\nvariance_threshold = 0.01\n", &base).unwrap();
+        assert_eq!(set(Hand::Suction, "variance_threshold", 0.01.into()).unwrap(), file);
+        assert_eq!(base.with_overrides(Hand::TwoFinger, &[]).unwrap(), base);
+        let err = |hand, key: &str, v: toml::Value| set(hand, key, v).unwrap_err().to_string();
+        let e = err(Hand::Suction, "cup_radus", 0.02.into());
+        assert!(e.contains("suction.cup_radus") && e.contains("cup_radius"), "unknown, with the known keys: {e}");
+        let e = err(Hand::Suction, "cup_radius", (-1.0).into());
+        assert!(e.contains("suction.hand.cup_radius"), "out of range: {e}");
+        let e = err(Hand::Suction, "cup_radius", "wide".into());
+        assert!(e.contains("suction.hand.cup_radius"), "ill-typed: {e}");
+        let e = err(Hand::Suction, "cup_radius", f64::NAN.into());
+        assert!(e.contains("suction.hand.cup_radius") && e.contains("finite"), "{e}");
+        let e = err(Hand::TwoFinger, "hand", 1.into());
+        assert!(e.contains("two_finger.hand"), "the sub-table is not a key: {e}");
+        // Several keys: the ill-typed one is named, not the first.
+        let e = base
+            .with_overrides(
+                Hand::Suction,
+                &[("variance_threshold".into(), 0.01.into()), ("tie_break".into(), "no-such-rule".into())],
+            )
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("suction.tie_break") && !e.contains("variance_threshold"), "{e}");
     }
 
     #[test]

@@ -119,7 +119,7 @@ _EVALUATORS_LOCK = threading.Lock()
 
 
 def evaluate(
-    source: str,
+    source: Optional[str] = None,
     hand: Optional[str] = None,
     params: Optional[Dict[str, Any]] = None,
     scenes: Optional[List[int]] = None,
@@ -130,21 +130,26 @@ def evaluate(
     objects: Optional[int] = None,
     objective: str = "top1",
     config: Optional[str] = None,
+    cell: Optional[str] = None,
+    part: Optional[str] = None,
 ) -> Dict[str, Any]:
     """Scores ``params`` (keys of the hand's table over the defaults / ``config``) on a dataset folder or
     on built-in synthetic scenes of an object type: {score, top1_success, failures, ms_per_frame,
     per_scene=[{name, score, ...}], ...}.
 
-    The scenes are built once per (source, hand, n_scenes, scene_seed, objects, seed, objective) and kept
-    for later calls; use ``Evaluator`` directly to control their lifetime.
+    ``part`` (a PART.toml, with ``source=None``) and ``cell`` (a CELL.toml) as for ``Evaluator``.
+    The scenes are built once per (source, hand, n_scenes, scene_seed, objects, seed, objective, cell,
+    part) and kept for later calls; use ``Evaluator`` directly to control their lifetime.
     """
-    key = (str(source), hand, n_scenes, scene_seed, objects, seed, objective)
+    source = None if source is None else str(source)
+    key = (source, hand, n_scenes, scene_seed, objects, seed, objective,
+           None if cell is None else str(cell), None if part is None else str(part))
     with _EVALUATORS_LOCK:
         ev = _EVALUATORS.get(key)
         if ev is None:
             ev = Evaluator(
-                str(source), hand, n_scenes=n_scenes, scene_seed=scene_seed, objects=objects, seed=seed,
-                objective=objective,
+                source, hand, n_scenes=n_scenes, scene_seed=scene_seed, objects=objects, seed=seed,
+                objective=objective, cell=cell, part=part,
             )
             _EVALUATORS[key] = ev
     return ev.evaluate(params, scenes, config)

@@ -100,20 +100,36 @@ class Dataset:
     @property
     def names(self) -> List[str]: ...
 
-def synth(object: str, scenes: int, out: _Path, seed: int = 0, objects: Optional[int] = None) -> Dataset: ...
+def synth(
+    object: Optional[str] = None,
+    scenes: int = 20,
+    out: Optional[_Path] = None,
+    seed: int = 0,
+    objects: Optional[int] = None,
+    *,
+    cell: Optional[_Path] = None,
+    part: Optional[_Path] = None,
+) -> Dataset:
+    """``grasptune synth --object TYPE | --part PART.toml [--cell CELL.toml]``: writes the dataset
+    into ``out`` (with copies of the part and cell files) and opens it."""
 
 class Evaluator:
     def __init__(
         self,
-        source: str,
+        source: Optional[str] = None,
         hand: Optional[str] = None,
         *,
+        part: Optional[_Path] = None,
+        cell: Optional[_Path] = None,
         n_scenes: int = 40,
         scene_seed: int = 0,
         objects: Optional[int] = None,
         seed: int = 0,
         objective: str = "top1",
-    ) -> None: ...
+        perfect_robot: bool = False,
+    ) -> None:
+        """Scenes of ``source`` (a dataset folder or an object type) or of ``part`` (a PART.toml),
+        made in ``cell`` (a CELL.toml; default the built-in cell), as ``grasptune eval``."""
     def __len__(self) -> int: ...
     @property
     def hand(self) -> str: ...
@@ -152,7 +168,7 @@ class Evaluator:
         trials are the whole study's."""
 
 def evaluate(
-    source: str,
+    source: Optional[str] = None,
     hand: Optional[str] = None,
     params: Optional[Dict[str, Any]] = None,
     scenes: Optional[List[int]] = None,
@@ -163,6 +179,8 @@ def evaluate(
     objects: Optional[int] = None,
     objective: str = "top1",
     config: Optional[_Path] = None,
+    cell: Optional[_Path] = None,
+    part: Optional[_Path] = None,
 ) -> Dict[str, Any]: ...
 
 def tune(
@@ -170,6 +188,8 @@ def tune(
     hand: Optional[str] = None,
     *,
     dataset: Optional[_Path] = None,
+    part: Union[_Path, Sequence[_Path], None] = None,
+    cell: Optional[_Path] = None,
     trials: int = 40,
     sampler: str = "default",
     seed: int = 0,
@@ -185,7 +205,8 @@ def tune(
     max_scene_evals: Optional[int] = None,
     max_ms_per_frame: Optional[float] = None,
     progress: Optional[_ProgressCallback] = None,
-) -> Dict[str, Any]:
-    """The built-in tuner as ``grasptune tune``; returns the summary. ``progress(done, total, best)``
+) -> Union[Dict[str, Any], List[Dict[str, Any]]]:
+    """The built-in tuner as ``grasptune tune``; returns the summary (``part=[A, B]``: one study
+    per part in ``out/<part>-<hand>/``, ``out/summary.csv``, and a list of summaries). ``progress(done, total, best)``
     is called after every trial (GIL held); its exception, or Ctrl-C, stops the run and propagates
     (finished trials stay journaled: ``resume=True`` continues)."""

@@ -149,10 +149,7 @@ pub fn run(args: EvalArgs) -> Result<()> {
     pb.finish_and_clear();
     let hand = args.hand.unwrap_or(set.hand);
     let config = Config::load_in_cell(args.config.as_deref(), set.kind, &options.hands)?;
-    let params = match hand {
-        Hand::TwoFinger => HandParams::TwoFinger(config.two_finger.clone()),
-        Hand::Suction => HandParams::Suction(config.suction.clone()),
-    };
+    let params = HandParams::of(&config, hand);
     let pb = bar(set.scenes.len() as u64, "top-1 scenes");
     let top1 =
         evaluate_observed(&set.scenes, &params, &options, true, &ProgressObserver::new(&pb, &params, &options, None))?;

@@ -1,12 +1,10 @@
 //! `grasptune synth`: write a simulated dataset (physics piles, rendered sensor depth, ground truth).
 
 use std::path::PathBuf;
-use std::sync::Arc;
 
 use clap::Args;
-use grasptune::dataset::{synth_with, SynthOptions};
-use grasptune::sim::objects::default_pile_size;
-use grasptune::sim::{Cell, ObjectKind, Part};
+use grasptune::dataset::{synth_with, SynthRequest};
+use grasptune::sim::ObjectKind;
 use grasptune::{Error, Result};
 
 use super::progress::bar;
@@ -44,38 +42,17 @@ pub fn run(args: SynthArgs) -> Result<()> {
     if args.out.join("dataset.toml").exists() {
         return Err(Error::Usage(format!("{} already holds a dataset; choose another --out", args.out.display())));
     }
-    let part = args.part.as_deref().map(Part::load).transpose()?.map(Arc::new);
-    let (what, objects, flag) = match (&part, args.object) {
-        (Some(p), None) => {
-            let objects = args.objects.unwrap_or(p.objects_per_pile[1]);
-            (p.name.clone(), objects, format!("--part {}", args.part.as_ref().expect("given").display()))
-        }
-        (None, Some(kind)) => (
-            kind.name().to_string(),
-            args.objects.unwrap_or_else(|| default_pile_size(kind)),
-            format!("--object {kind}"),
-        ),
-        _ => return Err(Error::Usage("give --object TYPE or --part PART.toml".into())),
+    let request = SynthRequest {
+        object: args.object,
+        part: args.part.as_deref(),
+        cell: args.cell.as_deref(),
+        scenes: args.scenes,
+        objects: args.objects,
+        seed: args.seed,
     };
-    let mut opts = SynthOptions::new(args.object.unwrap_or(ObjectKind::Nugget), args.scenes, objects, args.seed);
-    let mut command = String::from("grasptune synth");
-    if let Some(path) = &args.cell {
-        let cell = Cell::load(path)?;
-        opts.bin = cell.bin.clone();
-        opts.sensor = cell.sensor.clone();
-        opts.copies.push(("cell.toml".into(), cell.text.into_bytes()));
-        command += &format!(" --cell {}", path.display());
-    }
-    if let Some(p) = &part {
-        opts.copies.push(("part.toml".into(), p.text.clone().into_bytes()));
-        opts.copies.push(p.mesh_file.clone());
-        opts.fixed_pile_size = args.objects.is_some();
-    }
-    let objects_flag = if opts.fixed_pile_size { format!(" --objects {objects}") } else { String::new() };
-    command +=
-        &format!(" {flag} --scenes {}{objects_flag} --seed {} --out {}", args.scenes, args.seed, args.out.display());
-    opts.command = Some(command);
-    opts.part = part;
+    let opts = request.options(&args.out)?;
+    let what = opts.part.as_ref().map_or_else(|| opts.kind.name().to_string(), |p| p.name.clone());
+    let objects = opts.objects_per_scene;
     let pb = bar(args.scenes as u64, &format!("synth {what}"));
     let ds = synth_with(&opts, &args.out, Some(&|_| pb.inc(1)))?;
     pb.finish_and_clear();

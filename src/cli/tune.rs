@@ -9,7 +9,9 @@ use clap::{Args, ValueEnum};
 use grasptune::objective::{EvalOptions, Objective};
 use grasptune::sim::{Hand, ObjectKind};
 use grasptune::tuning::run::CLEARING_PILES;
-use grasptune::tuning::{run_tune_worker, write_summary_csv, SceneSource, TuneOptions, TuneProgress, TuneSummary};
+use grasptune::tuning::{
+    part_studies, run_tune_worker, write_summary_csv, PlannedStudy, TuneOptions, TuneProgress, TuneSummary,
+};
 use grasptune::{Error, Result};
 use indicatif::ProgressBar;
 
@@ -88,7 +90,7 @@ pub struct TuneArgs {
 /// Runs `tune`.
 pub fn run(args: TuneArgs) -> Result<()> {
     // One study per object type or per part file (all loaded first: a bad file fails before any work).
-    let studies: Vec<(SceneSource, Option<Hand>, String)> = if args.source.part.is_empty() {
+    let studies: Vec<PlannedStudy> = if args.source.part.is_empty() {
         let kinds: Vec<Option<ObjectKind>> = match args.source.object.as_deref() {
             Some("all") => ObjectKind::ALL.iter().map(|&k| Some(k)).collect(),
             Some(name) => vec![Some(name.parse::<ObjectKind>()?)],
@@ -96,28 +98,11 @@ pub fn run(args: TuneArgs) -> Result<()> {
         };
         kinds
             .into_iter()
-            .map(|kind| {
-                let hand = args.hand.or(kind.map(ObjectKind::hand));
-                let name = match (kind, hand) {
-                    (Some(k), Some(h)) => format!("{k}-{h}"),
-                    _ => "dataset".to_string(),
-                };
-                Ok((args.source.source(kind)?, hand, name))
-            })
+            .map(|kind| Ok(PlannedStudy::of_source(args.source.source(kind)?, kind, args.hand)))
             .collect::<Result<_>>()?
     } else {
-        let mut studies = Vec::new();
-        for path in &args.source.part {
-            let source = args.source.part_source(path)?;
-            let SceneSource::Part { part, .. } = &source else { unreachable!("a part source") };
-            let hand = args.hand.unwrap_or(part.hand);
-            let name = format!("{}-{hand}", part.name);
-            if studies.iter().any(|(_, _, n): &(SceneSource, Option<Hand>, String)| *n == name) {
-                return Err(Error::Usage(format!("two --part files are both named `{}`", part.name)));
-            }
-            studies.push((source, Some(hand), name));
-        }
-        studies
+        let s = &args.source;
+        part_studies(&s.part, args.hand, s.scenes, s.objects, s.scene_seed)?
     };
     if studies.len() > 1 && args.hand.is_some() && args.source.part.is_empty() {
         return Err(Error::Usage("--object all tunes each type with its own hand; drop --hand".into()));
@@ -126,11 +111,12 @@ pub fn run(args: TuneArgs) -> Result<()> {
     let cell_options = args.source.in_cell(EvalOptions::default())?;
     let root = args.out.clone().unwrap_or_else(|| PathBuf::from("reports"));
     let mut rows: Vec<TuneSummary> = Vec::new();
-    for (source, hand, name) in studies {
-        let out = if all || args.out.is_none() { root.join(&name) } else { root.clone() };
+    for study in studies {
+        let out = study.out(&root, all, args.out.is_some());
+        let name = study.name;
         let opts = TuneOptions {
-            source,
-            hand,
+            source: study.source,
+            hand: study.hand,
             trials: args.trials,
             max_scene_evals: args.max_scene_evals,
             sampler: args.sampler.clone(),

@@ -25,7 +25,7 @@ use std::path::{Path, PathBuf};
 pub use images::{read_depth_png, write_depth_png, InstanceMask, SuctionLabel, SuctionLabels, INSTANCE_NOTHING};
 pub use meta::{DatasetMeta, GeneratorInfo, FORMAT_VERSION};
 #[cfg(feature = "sim")]
-pub use synth::{scene_seed, synth, synth_with, SynthOptions};
+pub use synth::{scene_seed, synth, synth_with, SynthOptions, SynthRequest};
 pub use truth::{CameraRecord, ObjectRecord, TruthRecord, TRUTH_VERSION};
 
 use crate::depth::{DepthMap, Intrinsics};

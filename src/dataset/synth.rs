@@ -17,10 +17,11 @@ use super::{files, Dataset};
 use crate::error::{Error, Result};
 use crate::fsutil::write_atomic;
 use crate::sim::bin::BinSpec;
+use crate::sim::objects::default_pile_size;
 use crate::sim::pile::Pile;
 use crate::sim::sensor::SensorModel;
 use crate::sim::shape_desc::PoseDesc;
-use crate::sim::{ObjectKind, Part};
+use crate::sim::{Cell, ObjectKind, Part};
 
 /// Everything [`synth_with`] needs.
 #[derive(Clone, Debug)]
@@ -71,6 +72,62 @@ impl SynthOptions {
             part: None,
             fixed_pile_size: true,
         }
+    }
+}
+
+/// What `grasptune synth --object TYPE | --part PART.toml [--cell CELL.toml]` asks for: the one
+/// place its flags become [`SynthOptions`], for the CLI and the Python `synth` alike.
+#[derive(Clone, Debug, Default)]
+pub struct SynthRequest<'a> {
+    /// A built-in object type (exactly one of `object` and `part`).
+    pub object: Option<ObjectKind>,
+    /// A user's part file.
+    pub part: Option<&'a Path>,
+    /// A cell file (default: the built-in cell); a copy goes into the dataset as `cell.toml`.
+    pub cell: Option<&'a Path>,
+    /// Number of scenes.
+    pub scenes: usize,
+    /// Objects per pile (default: the type's typical pile size; for a part, drawn per scene from
+    /// its `objects_per_pile`).
+    pub objects: Option<usize>,
+    /// Master seed.
+    pub seed: u64,
+}
+
+impl SynthRequest<'_> {
+    /// The options that write this dataset into `out`, with the `grasptune synth` command that
+    /// does the same recorded in `dataset.toml`. Part and cell files are read (and checked) here.
+    pub fn options(&self, out: &Path) -> Result<SynthOptions> {
+        let part = self.part.map(Part::load).transpose()?.map(Arc::new);
+        let (objects, flag) = match (&part, self.object) {
+            (Some(p), None) => (
+                self.objects.unwrap_or(p.objects_per_pile[1]),
+                format!("--part {}", self.part.expect("given").display()),
+            ),
+            (None, Some(kind)) => (self.objects.unwrap_or_else(|| default_pile_size(kind)), format!("--object {kind}")),
+            (Some(_), Some(_)) => return Err(Error::Usage("give an object type or a part file, not both".into())),
+            (None, None) => return Err(Error::Usage("give --object TYPE or --part PART.toml".into())),
+        };
+        let mut opts = SynthOptions::new(self.object.unwrap_or(ObjectKind::Nugget), self.scenes, objects, self.seed);
+        let mut command = String::from("grasptune synth");
+        if let Some(path) = self.cell {
+            let cell = Cell::load(path)?;
+            opts.bin = cell.bin.clone();
+            opts.sensor = cell.sensor.clone();
+            opts.copies.push(("cell.toml".into(), cell.text.into_bytes()));
+            command += &format!(" --cell {}", path.display());
+        }
+        if let Some(p) = &part {
+            opts.copies.push(("part.toml".into(), p.text.clone().into_bytes()));
+            opts.copies.push(p.mesh_file.clone());
+            opts.fixed_pile_size = self.objects.is_some();
+        }
+        let objects_flag = if opts.fixed_pile_size { format!(" --objects {objects}") } else { String::new() };
+        command +=
+            &format!(" {flag} --scenes {}{objects_flag} --seed {} --out {}", self.scenes, self.seed, out.display());
+        opts.command = Some(command);
+        opts.part = part;
+        Ok(opts)
     }
 }
 

@@ -38,11 +38,11 @@ use std::time::Instant;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
-use crate::config::CellHands;
+use crate::config::{CellHands, Config};
 use crate::dataset::{LoadedScene, SuctionLabel, INSTANCE_NOTHING};
 use crate::depth::{DepthMap, Intrinsics, Mask};
 use crate::error::{Error, Result};
-use crate::params::Tunable;
+use crate::params::{ParamSpec, ParamValue, Tunable};
 use crate::sim::episode::{
     frame_seed, run_episode, Candidate, EpisodeCell, EpisodeEnd, EpisodeEvent, EpisodeOptions, NoGraspView, TryView,
 };
@@ -67,6 +67,39 @@ pub enum HandParams {
 }
 
 impl HandParams {
+    /// The parameters of `hand` in `config`: the one place a hand picks its table of a config
+    /// (`detect`, `eval`, `tune` and the Python bindings all choose through it).
+    pub fn of(config: &Config, hand: Hand) -> HandParams {
+        match hand {
+            Hand::TwoFinger => HandParams::TwoFinger(config.two_finger.clone()),
+            Hand::Suction => HandParams::Suction(config.suction.clone()),
+        }
+    }
+
+    /// The config table these parameters are (`two_finger`, `suction`).
+    pub fn table(&self) -> &'static str {
+        match self {
+            HandParams::TwoFinger(_) => TwoFingerParams::TABLE,
+            HandParams::Suction(_) => SuctionParams::TABLE,
+        }
+    }
+
+    /// The estimator's searchable parameters (what a tuner may vary).
+    pub fn search_space(&self) -> Vec<ParamSpec> {
+        match self {
+            HandParams::TwoFinger(_) => TwoFingerParams::search_space(),
+            HandParams::Suction(_) => SuctionParams::search_space(),
+        }
+    }
+
+    /// The value of the searchable parameter `name`.
+    pub fn get(&self, name: &str) -> Result<ParamValue> {
+        match self {
+            HandParams::TwoFinger(p) => p.get(name),
+            HandParams::Suction(p) => p.get(name),
+        }
+    }
+
     /// The hand these parameters are for.
     pub fn hand(&self) -> Hand {
         match self {

@@ -21,15 +21,16 @@ use std::time::Instant;
 
 use grasptune_tuner::write_trials_csv;
 use grasptune_tuner::{
-    param_importance, sampler_by_name, sign_test_p_value, split_scenes, Budget, CsvObserver, Direction, FinishedTrial,
-    Observer, Params, RacingConfig, SceneObjective, Study, StudyView, TrialState, TunerError,
+    param_importance, sampler_by_name, sign_test_p_value, split_scenes, Budget, CsvObserver, FinishedTrial, Observer,
+    StudyView, TrialState, TunerError,
 };
 use rayon::prelude::*;
 use serde::Serialize;
 
 use super::scenes::{build_scenes, reobservations, SceneSet, SceneSource};
 use super::shared::SharedStudy;
-use super::space::{apply, as_tuner_params, search_space};
+use super::space::apply;
+use super::study::{check_jobs, check_trials, new_study, racing_config, TrialObjective};
 use crate::config::Config;
 use crate::dataset::scene_seed;
 use crate::error::{Error, Result};
@@ -253,25 +254,6 @@ impl HandOps for SuctionParams {
     }
 }
 
-/// The tuner's view of the scenes: one scene's score for one parameter set.
-struct ScenesObjective<'a, P: HandOps> {
-    scenes: &'a [EvalScene],
-    base: P,
-    eval: &'a EvalOptions,
-    max_ms: Option<f64>,
-}
-
-impl<P: HandOps> SceneObjective for ScenesObjective<'_, P> {
-    fn n_scenes(&self) -> usize {
-        self.scenes.len()
-    }
-
-    fn evaluate_scene(&self, params: &Params, scene: usize) -> f64 {
-        apply(&self.base, params)
-            .map_or(0.0, |p| trial_scene_score(&p.wrap(), &self.scenes[scene], self.eval, self.max_ms))
-    }
-}
-
 /// One scene's score for a trial's parameters, as the tuner races on it. A sampled combination that
 /// breaks a relation between parameters (say min_opening above max_opening) is a config that cannot
 /// run: it scores 0 like a failed grasp, as does a scene that cannot be scored or (with `max_ms`) a
@@ -344,12 +326,8 @@ pub fn run_tune_worker(opts: &TuneOptions, progress: ProgressFn) -> Result<Optio
 }
 
 fn validate(opts: &TuneOptions) -> Result<()> {
-    if opts.trials == 0 || opts.trials > 100_000 {
-        return Err(Error::param("--trials", format!("must be in 1..=100000, got {}", opts.trials)));
-    }
-    if opts.jobs == 0 || opts.jobs > 256 {
-        return Err(Error::param("--jobs", format!("must be in 1..=256, got {}", opts.jobs)));
-    }
+    check_trials(opts.trials)?;
+    check_jobs(opts.jobs)?;
     if !(opts.test_fraction > 0.0 && opts.test_fraction < 0.8) {
         return Err(Error::param("--test-fraction", format!("must be in (0, 0.8), got {}", opts.test_fraction)));
     }
@@ -578,25 +556,22 @@ fn run_hand<P: HandOps>(
 ) -> Result<Option<TuneSummary>> {
     let tuner_err = |e: grasptune_tuner::TunerError| Error::Usage(format!("tuner: {e}"));
     let (tune_idx, select_idx, test_idx) = split3(set.scenes.len(), opts.test_fraction, opts.seed)?;
-    let space = search_space::<P>(&[])?;
     let trials_csv = opts.out.join("trials.csv");
     let total = opts.trials;
     let sampler = sampler_by_name(&opts.sampler).map_err(tuner_err)?;
-    let mut study = Study::new(space.clone())
-        .with_direction(Direction::Maximize)
-        .with_seed(opts.seed)
-        .with_sampler(sampler)
-        .with_observer(Box::new(CsvObserver::new(&trials_csv)))
-        .with_observer(Box::new(CallbackObserver { progress: progress.clone(), total }));
     // The base of every trial (trial 0 with the warm start): the type's defaults, or the user's
     // config over them.
     let base = P::of(Config::load_in_cell(opts.base_config.as_deref(), set.kind, &opts.eval.hands)?);
-    if opts.warm_start {
-        study = study.with_enqueued(&as_tuner_params(&base)?).map_err(tuner_err)?;
-    }
-    let objective =
-        ScenesObjective { scenes: &set.scenes, base: base.clone(), eval: &opts.eval, max_ms: opts.max_ms_per_frame };
-    let racing = if opts.racing { RacingConfig::new() } else { RacingConfig::disabled() };
+    let mut study = new_study(&base.clone().wrap(), sampler, opts.seed, opts.warm_start)?
+        .with_observer(Box::new(CsvObserver::new(&trials_csv)))
+        .with_observer(Box::new(CallbackObserver { progress: progress.clone(), total }));
+    let objective = TrialObjective {
+        scenes: &set.scenes,
+        base: base.clone().wrap(),
+        eval: &opts.eval,
+        max_ms: opts.max_ms_per_frame,
+    };
+    let racing = racing_config(opts.racing);
     let mut budget = Budget::trials(opts.trials);
     if let Some(n) = opts.max_scene_evals {
         budget = budget.with_max_scene_evals(n);
