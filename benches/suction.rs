@@ -1,6 +1,8 @@
 //! Suction detection speed on a cluttered scene: 15 seeded boxes and plates of various sizes and tilts
 //! seen from 0.8 m, at 640x480 and 1280x1024 (the same horizontal field of view), and at three window
-//! sizes (the cost per pixel must not depend on them: integral images).
+//! sizes (the cost per pixel must not depend on them: integral images). Then the frames dominated by
+//! one large flat area (`scenes/flat.rs`: empty floor, a lid, two touching discs; no workspace) at
+//! both sizes: issue 26 asks for at most twice the clutter's time.
 
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion};
 use std::hash::{DefaultHasher, Hash, Hasher};
@@ -10,6 +12,8 @@ use std::time::Duration;
 use grasptune::depth::{DepthMap, Intrinsics, Mask};
 #[path = "scenes/clutter.rs"]
 mod clutter;
+#[path = "scenes/flat.rs"]
+mod flat;
 
 use clutter::cluttered_scene;
 use grasptune::sim::{render, Camera};
@@ -18,7 +22,8 @@ use grasptune::suction::{detect, SuctionDetection, SuctionParams};
 struct Frame {
     depth: DepthMap,
     intrinsics: Intrinsics,
-    objects: Mask,
+    /// None = every pixel with a reading (no workspace).
+    objects: Option<Mask>,
 }
 
 fn frame(width: usize, height: usize, focal: f64) -> Frame {
@@ -27,7 +32,18 @@ fn frame(width: usize, height: usize, focal: f64) -> Frame {
     let r = render(&cluttered_scene(7), &Camera::looking_down(k, 0.8));
     let objects = r.depth.data().iter().map(|&z| !z.is_nan() && z < 0.795).collect();
     let objects = Mask::new(width, height, objects).unwrap();
-    Frame { depth: r.depth, intrinsics: k, objects }
+    Frame { depth: r.depth, intrinsics: k, objects: Some(objects) }
+}
+
+fn flat_frames() -> Vec<(String, Frame)> {
+    let mut frames = Vec::new();
+    for (name, scene) in flat::flat_scenes() {
+        for (w, h) in [(640, 480), (1280, 1024)] {
+            let (depth, intrinsics) = flat::flat_frame(&scene, w, h);
+            frames.push((format!("{name}_{w}x{h}"), Frame { depth, intrinsics, objects: None }));
+        }
+    }
+    frames
 }
 
 /// CPU time of this process so far (every thread), or None where it cannot be read.
@@ -56,12 +72,12 @@ fn print_stage_medians(f: &Frame, params: &SuctionParams) {
     // SUCTION_STAGE_RUNS=N changes the count.
     let count = std::env::var("SUCTION_STAGE_RUNS").ok().and_then(|n| n.parse().ok()).unwrap_or(101usize).max(1);
     let (mut totals, mut cpu) = (Vec::new(), Vec::new());
-    let digest = result_digest(&detect(&f.depth, &f.intrinsics, Some(&f.objects), params).unwrap());
+    let digest = result_digest(&detect(&f.depth, &f.intrinsics, f.objects.as_ref(), params).unwrap());
     let runs: Vec<_> = (0..count)
         .map(|_| {
             let (start, cpu_start) = (std::time::Instant::now(), process_cpu_time());
             // The result is dropped inside the timed span: freeing it is part of a call's cost.
-            let timings = detect(&f.depth, &f.intrinsics, Some(&f.objects), params).unwrap().timings;
+            let timings = detect(&f.depth, &f.intrinsics, f.objects.as_ref(), params).unwrap().timings;
             totals.push(start.elapsed().as_secs_f64() * 1e3);
             if let (Some(a), Some(b)) = (cpu_start, process_cpu_time()) {
                 cpu.push((b - a).as_secs_f64() * 1e3);
@@ -99,7 +115,7 @@ fn bench_suction(c: &mut Criterion) {
     group.measurement_time(Duration::from_secs(3)).sample_size(20).warm_up_time(Duration::from_secs(1));
     for (name, f) in &frames {
         let params = SuctionParams::default();
-        let det = detect(&f.depth, &f.intrinsics, Some(&f.objects), &params).unwrap();
+        let det = detect(&f.depth, &f.intrinsics, f.objects.as_ref(), &params).unwrap();
         eprintln!(
             "{name}: {} regions, {} grasps, working {}x{} (scale {})",
             det.region_count,
@@ -113,7 +129,7 @@ fn bench_suction(c: &mut Criterion) {
         }
         print_stage_medians(f, &params);
         group.bench_function(BenchmarkId::new("default", name), |b| {
-            b.iter(|| detect(black_box(&f.depth), &f.intrinsics, Some(&f.objects), &params).unwrap())
+            b.iter(|| detect(black_box(&f.depth), &f.intrinsics, f.objects.as_ref(), &params).unwrap())
         });
     }
     // Window sizes at 1280x1024: the cost must stay flat.
@@ -123,11 +139,33 @@ fn bench_suction(c: &mut Criterion) {
         eprintln!("1280x1024, windows {window} m:");
         print_stage_medians(f, &params);
         group.bench_function(BenchmarkId::new("1280x1024_window_m", window), |b| {
-            b.iter(|| detect(black_box(&f.depth), &f.intrinsics, Some(&f.objects), &params).unwrap())
+            b.iter(|| detect(black_box(&f.depth), &f.intrinsics, f.objects.as_ref(), &params).unwrap())
         });
     }
     group.finish();
 }
 
-criterion_group!(benches, bench_suction);
+/// The flat frames: one large flat region each, no workspace.
+fn bench_flat(c: &mut Criterion) {
+    let mut group = c.benchmark_group("suction_flat");
+    group.measurement_time(Duration::from_secs(3)).sample_size(20).warm_up_time(Duration::from_secs(1));
+    let params = SuctionParams::default();
+    for (name, f) in &flat_frames() {
+        let det = detect(&f.depth, &f.intrinsics, f.objects.as_ref(), &params).unwrap();
+        eprintln!(
+            "{name}: {} regions, {} grasps, working {}x{}",
+            det.region_count,
+            det.grasps.len(),
+            det.working.width,
+            det.working.height
+        );
+        print_stage_medians(f, &params);
+        group.bench_function(name.as_str(), |b| {
+            b.iter(|| detect(black_box(&f.depth), &f.intrinsics, f.objects.as_ref(), &params).unwrap())
+        });
+    }
+    group.finish();
+}
+
+criterion_group!(benches, bench_suction, bench_flat);
 criterion_main!(benches);

@@ -1,7 +1,9 @@
 //! Speed of the two-finger estimator: a cluttered bin of ~20 nugget / potato sized boxes and cylinders,
 //! rendered at 640 x 480 and 1280 x 1024 with the same field of view, default parameters (12
 //! directions), and the same frame with 1, 5 and 20 supported opening widths (the time must stay flat:
-//! pairing is done once, snapping is a lookup). Also the real ARC frame when `../shared/data` exists.
+//! pairing is done once, snapping is a lookup). Also the real ARC frame when `../shared/data` exists,
+//! and the frames dominated by one large flat area (`scenes/flat.rs`: empty floor, a lid, two
+//! touching discs; no workspace) at both sizes.
 //!
 //! Run: `cargo bench --bench two_finger`.
 
@@ -13,6 +15,9 @@ use grasptune::hand::TwoFingerHand;
 use grasptune::sim::{render, Camera, Scene};
 use grasptune::two_finger::{detect, TwoFingerParams};
 use rand::{Rng, SeedableRng};
+
+#[path = "scenes/flat.rs"]
+mod flat;
 
 const HEIGHT: f32 = 0.8;
 
@@ -95,5 +100,21 @@ fn bench(c: &mut Criterion) {
     group.finish();
 }
 
-criterion_group!(benches, bench);
+/// The flat frames: one large flat region each, no workspace.
+fn bench_flat(c: &mut Criterion) {
+    let mut group = c.benchmark_group("two_finger_flat");
+    group.measurement_time(Duration::from_secs(3)).sample_size(20).warm_up_time(Duration::from_secs(1));
+    let params = TwoFingerParams::default();
+    for (name, scene) in flat::flat_scenes() {
+        for (w, h) in [(640, 480), (1280, 1024)] {
+            let (depth, k) = flat::flat_frame(&scene, w, h);
+            let found = detect(&depth, &k, None, &params).unwrap();
+            eprintln!("{name}_{w}x{h}: {} grasps, working {:?}", found.grasps.len(), found.working);
+            group.bench_function(format!("{name}_{w}x{h}"), |b| b.iter(|| detect(&depth, &k, None, &params).unwrap()));
+        }
+    }
+    group.finish();
+}
+
+criterion_group!(benches, bench, bench_flat);
 criterion_main!(benches);

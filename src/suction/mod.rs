@@ -340,13 +340,17 @@ fn flat_level(surface: &Surface, threshold: f64, level: u8, params: &SuctionPara
         d_px * cloud.depth[i] as f64 / focal > erosion
     });
     let (mut labels, count) = (split.labels, split.count);
-    // Metric distance to the edge of the (hole-filled) flat area, for the edge-distance grade.
-    let edge_distance: Vec<f32> = split
-        .squared_distance
-        .iter()
-        .zip(&cloud.depth)
-        .map(|(&d2, &z)| if d2 == 0 { 0.0 } else { ((d2 as f64).sqrt() * z as f64 / focal) as f32 })
-        .collect();
+    // Metric distance to the edge of the (hole-filled) flat area, for the edge-distance grade: only
+    // the graded pixels need it.
+    let squared_distance = &split.squared_distance;
+    let edge_distance = |i: usize| {
+        let d2 = squared_distance[i];
+        if d2 == 0 {
+            0.0
+        } else {
+            ((d2 as f64).sqrt() * cloud.depth[i] as f64 / focal) as f32
+        }
+    };
     // The flat mask already holds only the cup-centre positions whose windows are flat: asking a
     // region to cover a whole cup's area as well counted the cup's footprint twice and dropped every
     // face 20-30 mm wide (hinge leaves, flat cables), leaving clearing episodes with no grasp on most
@@ -361,7 +365,18 @@ fn flat_level(surface: &Surface, threshold: f64, level: u8, params: &SuctionPara
     let walks: Vec<(usize, Option<rank::Candidate>)> = regions
         .par_iter()
         .map(|region| {
-            let scores = score::score_region(cloud, normals, variance, &edge_distance, region, top_z, params);
+            // The walk tries at most `max_trials` pixels, best first: only those are kept.
+            let scores = score::best_of_region(
+                cloud,
+                normals,
+                variance,
+                edge_distance,
+                region,
+                top_z,
+                params,
+                max_angle,
+                params.max_trials,
+            );
             let walk =
                 interference::first_free(cloud, normals, scores, &hand, params.tie_break, params.max_trials, max_angle);
             (walk.refused, walk.found.map(|p| rank::candidate(region, p, level)))

@@ -95,45 +95,165 @@ pub fn score_region(
     top_z: f32,
     params: &SuctionParams,
 ) -> Vec<PixelScore> {
-    let (a_ang, c_ang) = (params.approach_angle_a_deg.to_radians(), params.approach_angle_c_deg.to_radians());
-    // Larger is better: the negated area against the negated thresholds.
-    let area_grade = grade(-region.area, -params.region_area_a, -params.region_area_c);
-    region
-        .pixels
-        .iter()
-        .map(|&index| {
-            let i = index as usize;
-            let p = cloud.points[i];
-            let c = region.centroid;
-            let (dx, dy, dz) = (p[0] as f64 - c[0], p[1] as f64 - c[1], p[2] as f64 - c[2]);
-            let dist = (dx * dx + dy * dy + dz * dz).sqrt();
-            let var = variance[i] as f64;
-            let angle = approach_angle(normals[i]);
-            let below = (p[2] - top_z).max(0.0);
-            let edge = edge_distance[i];
-            let score = grade(dist, params.centroid_distance_a, params.centroid_distance_c)
-                + grade(var, params.variance_a, params.variance_c)
-                + grade(angle, a_ang, c_ang)
-                + grade(below as f64, params.depth_below_top_a, params.depth_below_top_c)
-                // Larger is better: the negated distance against the negated thresholds.
-                + grade(-edge as f64, -params.edge_distance_a, -params.edge_distance_c)
-                + area_grade;
-            PixelScore {
-                index,
-                score,
-                centroid_distance: dist as f32,
-                normal_variance: var as f32,
-                approach_angle: angle as f32,
-                depth_below_top: below,
-                edge_distance: edge,
-            }
-        })
-        .collect()
+    let grader = Grader::new(cloud, normals, variance, region, top_z, params);
+    region.pixels.iter().map(|&index| grader.score(index, edge_distance[index as usize])).collect()
+}
+
+/// What [`score_region`] computes per pixel, for one region.
+struct Grader<'a> {
+    cloud: &'a Cloud,
+    normals: &'a [[f32; 3]],
+    variance: &'a [f32],
+    centroid: [f64; 3],
+    top_z: f32,
+    params: &'a SuctionParams,
+    /// Approach-angle thresholds A and C (radians).
+    angle: (f64, f64),
+    area_grade: i8,
+}
+
+impl<'a> Grader<'a> {
+    fn new(
+        cloud: &'a Cloud,
+        normals: &'a [[f32; 3]],
+        variance: &'a [f32],
+        region: &Region,
+        top_z: f32,
+        params: &'a SuctionParams,
+    ) -> Self {
+        let angle = (params.approach_angle_a_deg.to_radians(), params.approach_angle_c_deg.to_radians());
+        // Larger is better: the negated area against the negated thresholds.
+        let area_grade = grade(-region.area, -params.region_area_a, -params.region_area_c);
+        Grader { cloud, normals, variance, centroid: region.centroid, top_z, params, angle, area_grade }
+    }
+
+    #[inline]
+    fn score(&self, index: u32, edge: f32) -> PixelScore {
+        let params = self.params;
+        let i = index as usize;
+        let p = self.cloud.points[i];
+        let c = self.centroid;
+        let (dx, dy, dz) = (p[0] as f64 - c[0], p[1] as f64 - c[1], p[2] as f64 - c[2]);
+        let dist = (dx * dx + dy * dy + dz * dz).sqrt();
+        let var = self.variance[i] as f64;
+        let angle = approach_angle(self.normals[i]);
+        let below = (p[2] - self.top_z).max(0.0);
+        let score = grade(dist, params.centroid_distance_a, params.centroid_distance_c)
+            + grade(var, params.variance_a, params.variance_c)
+            + grade(angle, self.angle.0, self.angle.1)
+            + grade(below as f64, params.depth_below_top_a, params.depth_below_top_c)
+            // Larger is better: the negated distance against the negated thresholds.
+            + grade(-edge as f64, -params.edge_distance_a, -params.edge_distance_c)
+            + self.area_grade;
+        PixelScore {
+            index,
+            score,
+            centroid_distance: dist as f32,
+            normal_variance: var as f32,
+            approach_angle: angle as f32,
+            depth_below_top: below,
+            edge_distance: edge,
+        }
+    }
+}
+
+/// The pixels the interference walk would try, without grading a whole large region into memory:
+/// the same list as [`score_region`] followed by keeping the pixels whose approach angle is at most
+/// `max_angle`, the best `keep` of them by [`better`] (a total order, so they are unique), best first.
+/// `edge(i)` is the edge distance of working pixel `i` (as in `score_region`'s slice).
+///
+/// A flat floor is one region of a whole frame: this keeps at most `2 keep` scores at a time (a
+/// selection when the buffer fills), and skips a pixel no better than the worst kept one.
+#[allow(clippy::too_many_arguments)] // the inputs of `score_region` and the walk's two limits
+pub fn best_of_region(
+    cloud: &Cloud,
+    normals: &[[f32; 3]],
+    variance: &[f32],
+    edge: impl Fn(usize) -> f32,
+    region: &Region,
+    top_z: f32,
+    params: &SuctionParams,
+    max_angle: f64,
+    keep: usize,
+) -> Vec<PixelScore> {
+    if keep == 0 {
+        return Vec::new();
+    }
+    let tie = params.tie_break;
+    let grader = Grader::new(cloud, normals, variance, region, top_z, params);
+    let mut kept: Vec<PixelScore> = Vec::with_capacity((2 * keep).min(region.pixels.len()));
+    // The worst of the best `keep` seen so far (once there were that many): a pixel not better than
+    // it can never be among the best.
+    let mut bound: Option<PixelScore> = None;
+    for &index in &region.pixels {
+        let s = grader.score(index, edge(index as usize));
+        if (s.approach_angle as f64) > max_angle {
+            continue;
+        }
+        if bound.is_some_and(|b| better(&s, &b, tie) != Ordering::Less) {
+            continue;
+        }
+        kept.push(s);
+        if kept.len() == 2 * keep {
+            kept.select_nth_unstable_by(keep - 1, |a, b| better(a, b, tie));
+            kept.truncate(keep);
+            bound = Some(kept[keep - 1]);
+        }
+    }
+    if kept.len() > keep {
+        kept.select_nth_unstable_by(keep - 1, |a, b| better(a, b, tie));
+        kept.truncate(keep);
+    }
+    kept.sort_unstable_by(|a, b| better(a, b, tie));
+    kept
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+    use proptest::prelude::*;
+
+    proptest! {
+        #[test]
+        fn the_best_of_a_region_are_those_of_the_full_grading(
+            (w, h) in (1usize..30, 1usize..20),
+            seed in any::<u64>(),
+            keep in 1usize..40,
+            max_angle in 0.0f64..1.0,
+            tie in 0usize..3,
+        ) {
+            use crate::depth::{DepthMap, Intrinsics};
+            let mut state = seed | 1;
+            let mut next = move || { state ^= state << 13; state ^= state >> 7; state ^= state << 17; state };
+            let mut unit = move || (next() % 1000) as f32 / 1000.0;
+            let n = w * h;
+            // Coarse values, so that scores and tie-break metrics tie often and the index decides.
+            let depth: Vec<f32> = (0..n).map(|_| 0.7 + (unit() * 4.0).floor() * 0.01).collect();
+            let k = Intrinsics::new(w, h, 570.0, 570.0, w as f64 / 2.0, h as f64 / 2.0).unwrap();
+            let cloud = Cloud::full(&DepthMap::new(w, h, depth).unwrap(), &k);
+            let normals: Vec<[f32; 3]> = (0..n)
+                .map(|_| {
+                    let t = (unit() * 5.0).floor() * 0.15;
+                    [t.sin(), 0.0, t.cos()]
+                })
+                .collect();
+            let variance: Vec<f32> = (0..n).map(|_| (unit() * 3.0).floor() * 0.002).collect();
+            let edge: Vec<f32> = (0..n).map(|_| (unit() * 4.0).floor() * 0.004).collect();
+            let pixels: Vec<u32> = (0..n as u32).filter(|_| next() % 4 != 0).collect();
+            let region = Region { label: 1, pixels, area: 0.002, centroid: [0.0, 0.0, 0.72] };
+            let tie_break = [TieBreak::CentroidDistance, TieBreak::NormalVariance, TieBreak::ApproachAngle][tie];
+            let params = SuctionParams { tie_break, ..Default::default() };
+            let top = 0.7;
+            // The slow obvious way: grade everything, filter, sort, take the first `keep`.
+            let mut slow = score_region(&cloud, &normals, &variance, &edge, &region, top, &params);
+            slow.retain(|s| (s.approach_angle as f64) <= max_angle);
+            slow.sort_by(|a, b| better(a, b, tie_break));
+            slow.truncate(keep);
+            let fast =
+                best_of_region(&cloud, &normals, &variance, |i| edge[i], &region, top, &params, max_angle, keep);
+            prop_assert_eq!(fast, slow);
+        }
+    }
 
     #[test]
     fn grades_count_a_minus_c_and_order_breaks_ties_by_the_chosen_metric() {

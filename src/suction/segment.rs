@@ -6,12 +6,12 @@
 //! (`pi r^2`) cannot seal and are dropped; the rest are renumbered 1.. keeping their order.
 
 use super::working::Cloud;
-use crate::depth::components::label_4_connected;
+use crate::depth::components::label_runs_4;
 
 /// 4-connected components of `mask`, labelled 1.. in raster order of their first pixel (0 = off the
 /// mask); returns the labels and how many there are.
 pub fn label_components(mask: &[bool], width: usize, height: usize) -> (Vec<u32>, u32) {
-    label_4_connected(width, height, |i| mask[i], |_, _| true)
+    label_runs_4(mask, width, height, true)
 }
 
 /// One flat region of the working image.

@@ -22,7 +22,7 @@
 //! flat pixels only (a face with a hole is one region around it).
 
 use super::segment::label_components;
-use crate::depth::components::label_4_connected;
+use crate::depth::components::label_runs_4;
 
 /// Exact squared Euclidean distance (pixels^2) from each `mask` pixel to the nearest pixel outside the
 /// mask, counting everything beyond the image border as outside; 0 off the mask.
@@ -133,12 +133,20 @@ pub fn priority_flood(mask: &[bool], level: &[u32], mut labels: Vec<u32>, width:
     // Hierarchical queue: one FIFO bucket per level; pixels are only ever queued at or below the level
     // being processed, so a single downward sweep suffices.
     let mut buckets: Vec<Vec<u32>> = vec![Vec::new(); top as usize + 1];
+    let (w, h) = (width, height);
+    // A marker whose mask neighbours are all markers already labels nothing when its turn comes
+    // (labels only grow), so it is not queued: dropping no-ops from a FIFO keeps the order of the
+    // rest, and on a large flat area the cores are most of the pixels.
+    let grows = |i: usize| {
+        let (u, v) = (i % w, i / w);
+        let free = |q: usize| mask[q] && labels[q] == 0;
+        (v > 0 && free(i - w)) || (u > 0 && free(i - 1)) || (u + 1 < w && free(i + 1)) || (v + 1 < h && free(i + w))
+    };
     for (i, &l) in labels.iter().enumerate() {
-        if l != 0 {
+        if l != 0 && grows(i) {
             buckets[level[i] as usize].push(i as u32);
         }
     }
-    let (w, h) = (width, height);
     for current in (0..=top as usize).rev() {
         let mut head = 0;
         while head < buckets[current].len() {
@@ -172,7 +180,7 @@ pub fn fill_holes(mask: &[bool], width: usize, height: usize, max_hole: usize) -
     if max_hole == 0 {
         return filled;
     }
-    let (islands, count) = label_4_connected(width, height, |i| !mask[i], |_, _| true);
+    let (islands, count) = label_runs_4(mask, width, height, false);
     let mut size = vec![0usize; count as usize + 1];
     for &l in &islands {
         size[l as usize] += 1;
@@ -231,12 +239,18 @@ pub fn split(
     }
     // Flat components no core reached.
     let rest: Vec<bool> = mask.iter().zip(&labels).map(|(&m, &l)| m && l == 0).collect();
-    let (rest_labels, rest_count) = label_components(&rest, width, height);
-    for (l, r) in labels.iter_mut().zip(rest_labels) {
-        if r != 0 {
-            *l = count + r;
+    // Usually the cores reached everything: no labelling pass for nothing.
+    let rest_count = if rest.contains(&true) {
+        let (rest_labels, rest_count) = label_components(&rest, width, height);
+        for (l, r) in labels.iter_mut().zip(rest_labels) {
+            if r != 0 {
+                *l = count + r;
+            }
         }
-    }
+        rest_count
+    } else {
+        0
+    };
     Split { labels, count: count + rest_count, squared_distance: d2 }
 }
 
@@ -278,6 +292,73 @@ pub fn split_within(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use proptest::prelude::*;
+
+    /// The flood as first written: every marker queued.
+    fn priority_flood_reference(
+        mask: &[bool],
+        level: &[u32],
+        mut labels: Vec<u32>,
+        width: usize,
+        height: usize,
+    ) -> Vec<u32> {
+        let top = labels.iter().zip(level).filter(|(&l, _)| l != 0).map(|(_, &d)| d).max();
+        let Some(top) = top else { return labels };
+        let mut buckets: Vec<Vec<u32>> = vec![Vec::new(); top as usize + 1];
+        for (i, &l) in labels.iter().enumerate() {
+            if l != 0 {
+                buckets[level[i] as usize].push(i as u32);
+            }
+        }
+        let (w, h) = (width, height);
+        for current in (0..=top as usize).rev() {
+            let mut head = 0;
+            while head < buckets[current].len() {
+                let i = buckets[current][head] as usize;
+                head += 1;
+                let (u, v) = (i % w, i / w);
+                let label = labels[i];
+                let neighbours = [
+                    (v > 0).then(|| i - w),
+                    (u > 0).then(|| i - 1),
+                    (u + 1 < w).then(|| i + 1),
+                    (v + 1 < h).then(|| i + w),
+                ];
+                for q in neighbours.into_iter().flatten() {
+                    if mask[q] && labels[q] == 0 {
+                        labels[q] = label;
+                        buckets[(level[q] as usize).min(current)].push(q as u32);
+                    }
+                }
+            }
+        }
+        labels
+    }
+
+    proptest! {
+        #[test]
+        fn the_flood_without_idle_markers_labels_like_the_full_queue(
+            (w, h) in (1usize..40, 1usize..30),
+            seed in any::<u64>(),
+            density in 4u64..8,
+            core_depth in 0u32..5,
+            random_levels in any::<bool>(),
+        ) {
+            let mut state = seed | 1;
+            let mut next = move || { state ^= state << 13; state ^= state >> 7; state ^= state << 17; state };
+            let mask: Vec<bool> = (0..w * h).map(|_| next() % 8 < density).collect();
+            let d2 = squared_distance(&mask, w, h);
+            // The watershed's levels, or arbitrary ones (the flood must not rely on their shape).
+            let level: Vec<u32> = d2
+                .iter()
+                .map(|&d| if random_levels { (next() % 6) as u32 } else { (d as f64).sqrt() as u32 })
+                .collect();
+            let core: Vec<bool> = (0..w * h).map(|i| mask[i] && d2[i] > core_depth * core_depth).collect();
+            let (markers, _) = label_components(&core, w, h);
+            let fast = priority_flood(&mask, &level, markers.clone(), w, h);
+            prop_assert_eq!(fast, priority_flood_reference(&mask, &level, markers, w, h));
+        }
+    }
 
     #[test]
     fn two_disks_joined_by_a_neck_split_into_two_regions() {

@@ -12,7 +12,7 @@ use super::params::TwoFingerParams;
 use super::pool::WorkingGrid;
 use super::rotate::Rotation;
 use super::score::{side_linearity, RowEdges};
-use super::window::{vertical_min, MinScratch};
+use super::window::{vertical_min, vertical_min_rows, MinScratch};
 use crate::depth::{DepthMap, Intrinsics, Mask};
 
 /// Quantities fixed for a frame, in samples of the working grid.
@@ -102,6 +102,8 @@ pub struct AngleWorkspace {
     object: Vec<bool>,
     object_rows: Vec<bool>,
     vertical: Vec<f32>,
+    /// Rows whose finger-rows minimum is read (an edge passing condition 1).
+    edge_rows: Vec<usize>,
     scratch: MinScratch,
     rows: RowEdges,
     lefts: Vec<SideCandidate>,
@@ -124,7 +126,6 @@ pub fn process_angle(
     let (w, h) = (rot.width, rot.height);
     rot.fill(grid, &mut ws.depth, &mut ws.obstacle, &mut ws.object);
     let hw = geom.footprint.half_width;
-    vertical_min(&ws.obstacle, w, h, hw, hw, &mut ws.vertical, &mut ws.scratch);
 
     // Only rows with an object sample can hold a candidate (its near side must be an object), and
     // only rows within a finger's half width of one are read for linearity: the others get no edges.
@@ -142,6 +143,20 @@ pub fn process_angle(
 
     let ins = params.insertion_depth as f32;
     let min_convex = params.min_convex_height as f32 - super::DEPTH_TOLERANCE;
+    // The finger-rows minimum is read only on rows with an edge that passes condition 1 (below):
+    // on a frame with few edges (a floor, a lid) only those rows are computed. Both ways give the
+    // same values on the rows read.
+    // (`!(a < b)`, not `a >= b`: the same test as the loop's, whatever a NaN height does.)
+    #[allow(clippy::neg_cmp_op_on_partial_ord)]
+    let passes = |y: usize, e: &Edge| ws.object[y * w + e.near as usize] && !(e.height() < min_convex);
+    ws.edge_rows.clear();
+    ws.edge_rows.extend((0..h).filter(|&y| ws.object_rows[y] && ws.rows.row(y).iter().any(|e| passes(y, e))));
+    // The whole-map transform costs about three row passes per row, a listed row 2 hw + 1.
+    if ws.edge_rows.len() * (2 * hw + 1) < 3 * h {
+        vertical_min_rows(&ws.obstacle, w, h, hw, hw, &ws.edge_rows, &mut ws.vertical);
+    } else {
+        vertical_min(&ws.obstacle, w, h, hw, hw, &mut ws.vertical, &mut ws.scratch);
+    }
     let tolerance = params.linearity_tolerance as f32;
     let max_obliqueness = params.max_contact_angle_deg.to_radians() as f32;
     let mut counts = PairCounts::default();

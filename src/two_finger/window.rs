@@ -97,6 +97,32 @@ pub fn vertical_min(
     }
 }
 
+/// [`vertical_min`] on the listed `rows` only (each `< height`): those rows of `dst` hold the same
+/// values, the others `+inf`. Each listed row costs `up + down + 1` row reads, so when few rows are
+/// asked for (a frame whose edges are few: a floor, a lid) this is cheaper than the whole map.
+pub fn vertical_min_rows(
+    src: &[f32],
+    width: usize,
+    height: usize,
+    up: usize,
+    down: usize,
+    rows: &[usize],
+    dst: &mut Vec<f32>,
+) {
+    assert_eq!(src.len(), width * height, "vertical_min_rows: source size");
+    dst.clear();
+    dst.resize(width * height, f32::INFINITY);
+    for &y in rows {
+        let out = &mut dst[y * width..(y + 1) * width];
+        for yy in y.saturating_sub(up)..=y.saturating_add(down).min(height - 1) {
+            for (o, &z) in out.iter_mut().zip(&src[yy * width..(yy + 1) * width]) {
+                // `f32::min` ignores a NaN operand, and `out` starts at +inf: holes are free space.
+                *o = o.min(z);
+            }
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -133,6 +159,26 @@ mod tests {
             let mut dst = vec![];
             vertical_min(&src, w, h, up, down, &mut dst, &mut MinScratch::default());
             prop_assert_eq!(dst, brute(&src, w, h, up, down));
+        }
+    }
+
+    proptest! {
+        #[test]
+        fn vertical_min_of_some_rows_matches_brute_force(
+            (w, h, src) in image(),
+            up in 0usize..6,
+            down in 0usize..6,
+            pick in proptest::collection::vec(any::<bool>(), 12),
+        ) {
+            let rows: Vec<usize> = (0..h).filter(|&y| pick[y]).collect();
+            let mut dst = vec![];
+            vertical_min_rows(&src, w, h, up, down, &rows, &mut dst);
+            let full = brute(&src, w, h, up, down);
+            for y in 0..h {
+                let expected: Vec<f32> =
+                    if pick[y] { full[y * w..(y + 1) * w].to_vec() } else { vec![f32::INFINITY; w] };
+                prop_assert_eq!(&dst[y * w..(y + 1) * w], &expected[..], "row {}", y);
+            }
         }
     }
 
