@@ -43,6 +43,17 @@ pub struct TwoFingerGrasp {
     /// plane: see [`TwoFingerGrasp::closing_dir`].
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub closing: Option<[f64; 3]>,
+    /// Grasp centre in the world frame (metres, world z up): only with a camera pose
+    /// (`detect --camera-pose`, a tilted cell), see [`crate::gravity`].
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub position_world: Option<[f64; 3]>,
+    /// Unit direction the hand moves along to reach the grasp, in the world frame (about
+    /// `[0, 0, -1]`: down, along gravity): only with a camera pose.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub approach_world: Option<[f64; 3]>,
+    /// Unit closing direction in the world frame: only with a camera pose.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub closing_world: Option<[f64; 3]>,
 }
 
 impl TwoFingerGrasp {
@@ -132,4 +143,12 @@ pub struct SuctionGrasp {
     /// holes filled (metres).
     #[serde(default)]
     pub edge_distance: f64,
+    /// Contact point in the world frame (metres, world z up): only with a camera pose
+    /// (`detect --camera-pose`, a tilted cell), see [`crate::gravity`].
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub position_world: Option<[f64; 3]>,
+    /// Unit vector along which the tool moves into the surface, in the world frame: only with a
+    /// camera pose.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub approach_world: Option<[f64; 3]>,
 }

@@ -9,11 +9,12 @@ use grasptune::config::Config;
 use grasptune::dataset::Dataset;
 use grasptune::depth::Mask;
 use grasptune::error::{Error, Result};
+use grasptune::gravity;
 use grasptune::objective::{EvalOptions, EvalScene};
+use grasptune::pose::PoseDesc;
 use grasptune::report::output::{to_json, write_output, DetectOutput};
 use grasptune::report::overlay::{save_png, suction_overlay, two_finger_overlay, FingerShape};
 use grasptune::sim::{Hand, ObjectKind};
-use grasptune::{suction, two_finger};
 
 use super::detect_batch;
 use super::input::{FrameArgs, WorkspaceArgs};
@@ -41,6 +42,12 @@ pub struct DetectArgs {
     /// Write the result here (.json or .csv) instead of printing JSON.
     #[arg(long, value_name = "FILE")]
     pub output: Option<PathBuf>,
+    /// Camera-to-world pose of the depth camera (world z up): an ARC-style 4x4 matrix text file, or
+    /// TOML/JSON `{translation = [x, y, z], rotation = [qx, qy, qz, qw]}`. The search then runs in a
+    /// gravity-aligned view and grasps also carry `position_world` and `approach_world`
+    /// (two-finger: `closing_world`). With --dataset the scene's own camera pose is used.
+    #[arg(long, value_name = "FILE", conflicts_with = "dataset")]
+    pub camera_pose: Option<PathBuf>,
     /// Also draw the grasps over the colourised depth into this PNG.
     #[arg(long, value_name = "FILE.png")]
     pub overlay: Option<PathBuf>,
@@ -67,31 +74,33 @@ pub fn run(args: DetectArgs) -> Result<()> {
     if detect_batch::is_batch(&args.frame.depth) {
         return detect_batch::run(&args);
     }
-    let (mut config, depth, k, objects, start) = match (&args.dataset, &args.scene) {
+    let (mut config, depth, k, objects, pose, start) = match (&args.dataset, &args.scene) {
         (Some(dir), Some(name)) => {
             let scene = dataset_scene(dir, name)?;
             let config = Config::load_for(args.config.as_deref(), scene.1)?;
             let s = scene.0;
+            let pose = s.camera_pose();
             let objects = s.workspace.unwrap_or_else(|| Mask::filled(s.depth.width(), s.depth.height(), true));
-            (config, s.depth, s.intrinsics, objects, Instant::now())
+            (config, s.depth, s.intrinsics, objects, pose, Instant::now())
         }
         _ => {
             let config = match &args.config {
                 Some(p) => Config::load(p)?,
                 None => Config::default(),
             };
+            let pose = camera_pose(&args)?;
             let (depth, k) = args.frame.load()?;
             let workspace = args.workspace.build(&args.frame, &depth)?;
             let start = Instant::now();
             let objects = workspace.object_mask(&depth, &k)?;
-            (config, depth, k, objects, start)
+            (config, depth, k, objects, pose, start)
         }
     };
     apply_overrides(&args, &mut config);
     match args.hand {
         Hand::TwoFinger => {
             let p = &config.two_finger;
-            let mut det = two_finger::detect(&depth, &k, Some(&objects), p)?;
+            let mut det = gravity::detect_two_finger(&depth, &k, Some(&objects), p, pose.as_ref())?;
             det.grasps.truncate(args.top);
             let elapsed = start.elapsed().as_secs_f64() * 1e3;
             let overlay = args.overlay.as_ref().map(|_| {
@@ -103,7 +112,7 @@ pub fn run(args: DetectArgs) -> Result<()> {
         }
         Hand::Suction => {
             let p = &config.suction;
-            let mut det = suction::detect(&depth, &k, Some(&objects), p)?;
+            let mut det = gravity::detect_suction(&depth, &k, Some(&objects), p, pose.as_ref())?;
             det.grasps.truncate(args.top);
             let elapsed = start.elapsed().as_secs_f64() * 1e3;
             let overlay = args
@@ -114,6 +123,11 @@ pub fn run(args: DetectArgs) -> Result<()> {
             emit(&out, args.output.as_ref(), overlay, args.overlay.as_ref())
         }
     }
+}
+
+/// The `--camera-pose` file, read and checked (the error names the file).
+pub(super) fn camera_pose(args: &DetectArgs) -> Result<Option<PoseDesc>> {
+    args.camera_pose.as_deref().map(PoseDesc::load).transpose()
 }
 
 /// The flags that override the config's parameters (`--min-separation`), for one frame or many.

@@ -14,9 +14,10 @@ use std::time::Instant;
 use grasptune::config::Config;
 use grasptune::depth::{DepthMap, Intrinsics, Workspace};
 use grasptune::error::{Error, Result};
+use grasptune::gravity;
+use grasptune::pose::PoseDesc;
 use grasptune::report::output::DetectOutput;
 use grasptune::sim::Hand;
-use grasptune::{suction, two_finger};
 use serde::Serialize;
 
 use super::detect::DetectArgs;
@@ -122,6 +123,8 @@ type SizeSetup = ((usize, usize), std::result::Result<(Intrinsics, Workspace), S
 struct Session<'a> {
     args: &'a DetectArgs,
     config: Config,
+    /// The `--camera-pose` (one camera for the whole batch).
+    pose: Option<PoseDesc>,
     /// The intrinsics and workspace of the last image size seen (a batch is one camera: rebuilt only
     /// when the size changes, and then the size checks name what does not fit).
     by_size: Option<SizeSetup>,
@@ -160,14 +163,16 @@ impl Session<'_> {
         let file = path.to_string_lossy();
         let line = match hand {
             Hand::TwoFinger => {
-                let mut det = two_finger::detect(&depth, k, Some(&objects), &self.config.two_finger)?;
+                let mut det =
+                    gravity::detect_two_finger(&depth, k, Some(&objects), &self.config.two_finger, self.pose.as_ref())?;
                 det.grasps.truncate(top);
                 let elapsed = start.elapsed().as_secs_f64() * 1e3;
                 let out = DetectOutput::new(hand, depth.width(), depth.height(), elapsed, det.grasps);
                 serde_json::to_string(&FrameLine { file: &file, out: &out })
             }
             Hand::Suction => {
-                let mut det = suction::detect(&depth, k, Some(&objects), &self.config.suction)?;
+                let mut det =
+                    gravity::detect_suction(&depth, k, Some(&objects), &self.config.suction, self.pose.as_ref())?;
                 det.grasps.truncate(top);
                 let elapsed = start.elapsed().as_secs_f64() * 1e3;
                 let out = DetectOutput::new(hand, depth.width(), depth.height(), elapsed, det.grasps);
@@ -192,7 +197,8 @@ pub fn run(args: &DetectArgs) -> Result<()> {
         None => Config::default(),
     };
     super::detect::apply_overrides(args, &mut config);
-    let mut session = Session { args, config, by_size: None };
+    let pose = super::detect::camera_pose(args)?;
+    let mut session = Session { args, config, pose, by_size: None };
     let (mut done, mut failed) = (0usize, 0usize);
     let stdout = std::io::stdout();
     let mut emit = |item: Item, session: &mut Session| -> Result<()> {

@@ -10,7 +10,7 @@ use grasptune::objective::workspace::bin_workspace;
 use grasptune::objective::{judge_candidate, EvalOptions, EvalScene, HandParams};
 use grasptune::report::overlay::{annotate, save_png, suction_overlay, two_finger_overlay, FingerShape};
 use grasptune::sim::episode::{Candidate, NoGraspView, TryView};
-use grasptune::{suction, two_finger, Error, Result};
+use grasptune::{Error, Result};
 use rayon::prelude::*;
 
 /// How many ranks each overlay draws and judges.
@@ -148,16 +148,17 @@ fn labelled_candidates(
     // does: judged with the default cup, the overlays' verdicts disagreed with the eval report.
     let options = options.for_hand(params);
     let (depth, k, objects) = (&scene.depth, &scene.intrinsics, scene.workspace.as_ref());
+    let pose = scene.camera_pose();
     let (img, candidates) = match params {
         HandParams::TwoFinger(p) => {
-            let mut grasps = two_finger::detect(depth, k, objects, p)?.grasps;
+            let mut grasps = grasptune::gravity::detect_two_finger(depth, k, objects, p, pose.as_ref())?.grasps;
             grasps.truncate(RANKS);
             let finger = FingerShape { width: p.hand.finger_width, thickness: p.hand.finger_thickness };
             let img = two_finger_overlay(depth, k, objects, &grasps, finger);
             (img, grasps.into_iter().map(Candidate::TwoFinger).collect::<Vec<_>>())
         }
         HandParams::Suction(p) => {
-            let det = suction::detect(depth, k, objects, p)?;
+            let det = grasptune::gravity::detect_suction(depth, k, objects, p, pose.as_ref())?;
             let grasps: Vec<_> = det.grasps.into_iter().take(RANKS).collect();
             let img = suction_overlay(depth, k, objects, &det.regions, &grasps, p.hand.cup_radius);
             (img, grasps.into_iter().map(Candidate::Suction).collect())

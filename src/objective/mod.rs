@@ -43,6 +43,7 @@ use crate::dataset::{LoadedScene, SuctionLabel, INSTANCE_NOTHING};
 use crate::depth::{DepthMap, Intrinsics, Mask};
 use crate::error::{Error, Result};
 use crate::params::Tunable;
+use crate::pose::PoseDesc;
 use crate::sim::episode::{
     frame_seed, run_episode, Candidate, EpisodeCell, EpisodeEnd, EpisodeEvent, EpisodeOptions, NoGraspView, TryView,
 };
@@ -85,13 +86,29 @@ impl HandParams {
 
     /// Runs the estimator; the grasps come ranked, best first.
     pub fn detect(&self, depth: &DepthMap, k: &Intrinsics, objects: Option<&Mask>) -> Result<Vec<Candidate>> {
+        self.detect_posed(depth, k, objects, None)
+    }
+
+    /// Runs the estimator seen from the camera-to-world `pose` (in the gravity-aligned frame,
+    /// [`crate::gravity`]; `None` = [`HandParams::detect`]); the grasps come ranked, best first.
+    pub fn detect_posed(
+        &self,
+        depth: &DepthMap,
+        k: &Intrinsics,
+        objects: Option<&Mask>,
+        pose: Option<&PoseDesc>,
+    ) -> Result<Vec<Candidate>> {
         Ok(match self {
-            HandParams::TwoFinger(p) => {
-                crate::two_finger::detect(depth, k, objects, p)?.grasps.into_iter().map(Candidate::TwoFinger).collect()
-            }
-            HandParams::Suction(p) => {
-                crate::suction::detect(depth, k, objects, p)?.grasps.into_iter().map(Candidate::Suction).collect()
-            }
+            HandParams::TwoFinger(p) => crate::gravity::detect_two_finger(depth, k, objects, p, pose)?
+                .grasps
+                .into_iter()
+                .map(Candidate::TwoFinger)
+                .collect(),
+            HandParams::Suction(p) => crate::gravity::detect_suction(depth, k, objects, p, pose)?
+                .grasps
+                .into_iter()
+                .map(Candidate::Suction)
+                .collect(),
         })
     }
 }
@@ -274,6 +291,13 @@ impl EvalScene {
         }
     }
 
+    /// The camera pose the estimators search from: a tilted cell's camera (the pile's
+    /// `bin.camera_pose`); `None` for the built-in downward camera and for scenes without geometry,
+    /// which the estimators see as the paper does.
+    pub fn camera_pose(&self) -> Option<PoseDesc> {
+        self.pile.as_ref().and_then(|p| p.bin.camera_pose)
+    }
+
     /// The seed of this scene's episode and robot errors: the options' seed mixed with a hash of the
     /// name (FNV-1a), so that it does not depend on the scene's position in a list.
     pub fn seed(&self, seed: u64) -> u64 {
@@ -435,7 +459,8 @@ fn evaluate_scene_observed(
 
 fn evaluate_top_k(scene: &EvalScene, params: &HandParams, options: &EvalOptions, k: usize) -> Result<SceneResult> {
     let started = Instant::now();
-    let grasps = params.detect(&scene.depth, &scene.intrinsics, scene.workspace.as_ref())?;
+    let grasps =
+        params.detect_posed(&scene.depth, &scene.intrinsics, scene.workspace.as_ref(), scene.camera_pose().as_ref())?;
     let detect_ms = vec![started.elapsed().as_secs_f64() * 1e3];
     let mut result = SceneResult {
         name: scene.name.clone(),
@@ -486,7 +511,7 @@ fn evaluate_clearing(
             return Vec::new();
         }
         let mask = bin_workspace(depth, &camera, &bin, options.floor_margin, options.wall_margin);
-        match params.detect(depth, k, Some(&mask)) {
+        match params.detect_posed(depth, k, Some(&mask), bin.camera_pose.as_ref()) {
             Ok(c) => {
                 first_count.borrow_mut().get_or_insert(c.len());
                 c

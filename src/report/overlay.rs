@@ -203,6 +203,9 @@ mod tests {
             score_parts: ScoreParts::default(),
             approach: None,
             closing: None,
+            position_world: None,
+            approach_world: None,
+            closing_world: None,
         }
     }
 

@@ -436,6 +436,8 @@ mod tests {
                     approach_angle: 0.0,
                     depth_below_top: 0.0,
                     edge_distance: 0.0,
+                    position_world: None,
+                    approach_world: None,
                 })
             };
             if floor_first {

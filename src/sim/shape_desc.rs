@@ -7,48 +7,13 @@
 //! (serde_json prints the shortest representation that reads back to the same bits), so a scene
 //! read from `truth.json` renders byte for byte like the one that was written.
 
-use parry3d::math::{Pose, Rotation, Vector};
+use parry3d::math::{Pose, Vector};
 use parry3d::shape::SharedShape;
 use serde::{Deserialize, Serialize};
 
 use crate::error::{Error, Result};
 
-/// A rigid body pose: translation (metres) and rotation as a unit quaternion `[x, y, z, w]`.
-#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct PoseDesc {
-    /// Translation in metres.
-    pub translation: [f32; 3],
-    /// Unit quaternion `[x, y, z, w]`.
-    pub rotation: [f32; 4],
-}
-
-impl PoseDesc {
-    /// The identity pose.
-    pub const IDENTITY: PoseDesc = PoseDesc { translation: [0.0; 3], rotation: [0.0, 0.0, 0.0, 1.0] };
-
-    /// The description of `pose` (exact: the same floats).
-    pub fn from_pose(pose: &Pose) -> PoseDesc {
-        let t = pose.translation;
-        let q = pose.rotation;
-        PoseDesc { translation: [t.x, t.y, t.z], rotation: [q.x, q.y, q.z, q.w] }
-    }
-
-    /// The pose, after checking that the numbers are finite and the quaternion has unit norm
-    /// (within 1e-3; it is used as stored, not renormalised, so that round trips are exact).
-    pub fn to_pose(&self) -> Result<Pose> {
-        let all = self.translation.iter().chain(self.rotation.iter());
-        if all.clone().any(|v| !v.is_finite()) {
-            return Err(Error::param("pose", "non-finite translation or rotation"));
-        }
-        let norm2: f32 = self.rotation.iter().map(|v| v * v).sum();
-        if (norm2 - 1.0).abs() > 2e-3 {
-            return Err(Error::param("pose.rotation", format!("quaternion norm^2 {norm2} is not 1")));
-        }
-        let [x, y, z, w] = self.rotation;
-        Ok(Pose::from_parts(Vector::from(self.translation), Rotation::from_xyzw(x, y, z, w)))
-    }
-}
+pub use crate::pose::PoseDesc;
 
 /// One part of a compound shape: a primitive at a pose in the compound's frame.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -212,6 +177,7 @@ impl ShapeDesc {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use parry3d::math::Rotation;
 
     #[test]
     fn pose_round_trips_through_json_exactly() {

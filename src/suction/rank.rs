@@ -68,6 +68,8 @@ pub fn rank(
                 approach_angle: c.pixel.approach_angle as f64,
                 depth_below_top: c.pixel.depth_below_top as f64,
                 edge_distance: c.pixel.edge_distance as f64,
+                position_world: None,
+                approach_world: None,
             }
         })
         .collect()

@@ -296,6 +296,9 @@ pub fn detect(
             score_parts: parts,
             approach: Some([0.0, 0.0, 1.0]),
             closing: Some(crate::grasp::image_direction(g.angle, intrinsics.fx, intrinsics.fy)),
+            position_world: None,
+            approach_world: None,
+            closing_world: None,
         };
         // Every field comes from readings that exist, but extreme (valid) intrinsics can overflow
         // a position or a width to infinity (examples/fuzz_inputs found such intrinsics files): such

@@ -49,6 +49,9 @@ fn two_finger(cam: &Camera, at: [f32; 3], closing: [f32; 3], opening: f64) -> Tw
         score_parts: ScoreParts::default(),
         approach: None,
         closing: None,
+        position_world: None,
+        approach_world: None,
+        closing_world: None,
     }
 }
 
@@ -71,6 +74,8 @@ fn suction(cam: &Camera, at: [f32; 3], approach: [f32; 3]) -> SuctionGrasp {
         approach_angle: 0.0,
         depth_below_top: 0.0,
         edge_distance: 0.0,
+        position_world: None,
+        approach_world: None,
     }
 }
 

@@ -2,6 +2,7 @@
 //! linked the whole library and the physics engine again, which was a large share of a clean test
 //! run's build time.
 
+mod camera_pose;
 mod cell;
 mod cli;
 mod dataset;
