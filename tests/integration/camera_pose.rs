@@ -317,40 +317,51 @@ fn the_arc_parallel_jaw_poses_read_as_rotations_about_30_degrees_off_vertical() 
 fn the_arc_parallel_jaw_grasps_with_their_poses_approach_along_world_vertical() {
     let Some(dir) = arc_dir() else { return };
     let bin = env!("CARGO_BIN_EXE_grasptune");
-    for n in 0..2 {
-        let f = |name: &str| {
-            dir.join(format!("{name}-{n}.{}", if name.starts_with("camera") { "txt" } else { "depth.png" }))
-        };
-        let out = Command::new(bin)
-            .args(["detect", "--hand", "two-finger", "--depth-scale", "0.0001", "--top", "5"])
-            .arg("--depth")
-            .arg(f("input"))
-            .arg("--background")
-            .arg(f("background"))
-            .arg("--intrinsics")
-            .arg(dir.join(format!("camera-{n}.intrinsics.txt")))
-            .arg("--camera-pose")
-            .arg(dir.join(format!("camera-{n}.pose.txt")))
-            .output()
-            .unwrap();
-        assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
-        let json: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
-        let pose = PoseDesc::load(&dir.join(format!("camera-{n}.pose.txt"))).unwrap();
-        let grasps = json["grasps"].as_array().unwrap();
-        assert!(grasps.len() >= 3, "view {n}: a cluttered tote has graspable objects");
-        for g in grasps {
-            let v = |key: &str| -> [f64; 3] {
-                let a = g[key].as_array().unwrap_or_else(|| panic!("{key} missing: {g}"));
-                std::array::from_fn(|i| a[i].as_f64().unwrap())
+    // The straight-down hand (no tilted fallback): every approach along gravity within 5 degrees.
+    // With the default tilts (up to 30 degrees about the closing line where the body does not fit
+    // straight down), every approach within 30 degrees of gravity, the closing line level.
+    let straight = tempfile::tempdir().unwrap();
+    let straight_config = straight.path().join("straight.toml");
+    std::fs::write(&straight_config, "[two_finger]\nmax_tilt_deg = 0\n").unwrap();
+    for (config, limit) in [(Some(straight_config.as_path()), 5.0), (None, 30.0 + 0.5)] {
+        for n in 0..2 {
+            let f = |name: &str| {
+                dir.join(format!("{name}-{n}.{}", if name.starts_with("camera") { "txt" } else { "depth.png" }))
             };
-            // The camera-frame approach, turned with the pose file itself.
-            let tilt = angle_deg(pose.transform_vector(v("approach")), DOWN);
-            assert!(tilt < 5.0, "view {n}: approach {tilt} deg off world vertical: {g}");
-            assert!(angle_deg(v("approach_world"), DOWN) < 5.0);
-            let (pw, p) = (v("position_world"), pose.transform_point(v("position")));
-            assert!((0..3).all(|i| (pw[i] - p[i]).abs() < 1e-4), "{pw:?} vs {p:?}");
-            let (u, vv) = (g["u"].as_f64().unwrap(), g["v"].as_f64().unwrap());
-            assert!((0.0..640.0).contains(&u) && (0.0..480.0).contains(&vv), "{g}");
+            let out = Command::new(bin)
+                .args(["detect", "--hand", "two-finger", "--depth-scale", "0.0001", "--top", "5"])
+                .arg("--depth")
+                .arg(f("input"))
+                .arg("--background")
+                .arg(f("background"))
+                .arg("--intrinsics")
+                .arg(dir.join(format!("camera-{n}.intrinsics.txt")))
+                .arg("--camera-pose")
+                .arg(dir.join(format!("camera-{n}.pose.txt")))
+                .args(config.map(|c| vec![std::ffi::OsStr::new("--config"), c.as_os_str()]).unwrap_or_default())
+                .output()
+                .unwrap();
+            assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+            let json: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+            let pose = PoseDesc::load(&dir.join(format!("camera-{n}.pose.txt"))).unwrap();
+            let grasps = json["grasps"].as_array().unwrap();
+            assert!(grasps.len() >= 3, "view {n}: a cluttered tote has graspable objects");
+            for g in grasps {
+                let v = |key: &str| -> [f64; 3] {
+                    let a = g[key].as_array().unwrap_or_else(|| panic!("{key} missing: {g}"));
+                    std::array::from_fn(|i| a[i].as_f64().unwrap())
+                };
+                // The camera-frame approach, turned with the pose file itself.
+                let tilt = angle_deg(pose.transform_vector(v("approach")), DOWN);
+                assert!(tilt < limit, "view {n}: approach {tilt} deg off world vertical: {g}");
+                assert!(angle_deg(v("approach_world"), DOWN) < limit);
+                let level = v("closing_world")[2].abs().asin().to_degrees();
+                assert!(level < 5.0, "view {n}: closing line {level} deg off level: {g}");
+                let (pw, p) = (v("position_world"), pose.transform_point(v("position")));
+                assert!((0..3).all(|i| (pw[i] - p[i]).abs() < 1e-4), "{pw:?} vs {p:?}");
+                let (u, vv) = (g["u"].as_f64().unwrap(), g["v"].as_f64().unwrap());
+                assert!((0.0..640.0).contains(&u) && (0.0..480.0).contains(&vv), "{g}");
+            }
         }
     }
 }
