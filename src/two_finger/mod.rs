@@ -338,6 +338,7 @@ pub fn detect(
             break;
         }
     }
+    let (grasps, support) = straight_first(grasps, support);
     Ok(TwoFingerDetection {
         grasps,
         support,
@@ -351,6 +352,17 @@ pub fn detect(
             finger_half_width: footprint.half_width,
         }),
     })
+}
+
+/// The ranking a cell wants: every grasp the hand takes straight down first, the tilted ones after
+/// them, each group best first, ranks renumbered. A tilt is the fallback for what the straight hand
+/// cannot reach (objects along a bin wall): a tilted pick moves the arm more and leaves less margin
+/// against what the camera does not see, so it never displaces a straight grasp from the top.
+fn straight_first(grasps: Vec<TwoFingerGrasp>, support: Vec<usize>) -> (Vec<TwoFingerGrasp>, Vec<usize>) {
+    let tilted = |g: &TwoFingerGrasp| g.approach_dir()[2] < 1.0;
+    let (mut straight, mut leaning): (Vec<_>, Vec<_>) = grasps.into_iter().zip(support).partition(|(g, _)| !tilted(g));
+    straight.append(&mut leaning);
+    straight.into_iter().enumerate().map(|(i, (g, n))| (TwoFingerGrasp { rank: i + 1, ..g }, n)).unzip()
 }
 
 fn all_finite(g: &TwoFingerGrasp) -> bool {

@@ -279,6 +279,10 @@ fn a_cube_beside_a_bin_wall_is_gripped_with_the_hand_tilted_away_from_it() {
     let tilt = a[2].acos().to_degrees();
     assert!(a[1] < 0.0 && (7.0..=30.0 + 1e-9).contains(&tilt), "tilted {tilt} deg away from the wall: {best:?}");
     assert_eq!(judge_two_finger(best, &scene, &camera(), &JudgeParams::default()), Verdict::success(1), "{best:?}");
+    // Tilts are the fallback: every straight grasp ranks before every tilted one.
+    let first_tilted = found.grasps.iter().position(|g| g.approach_dir()[2] < 1.0).expect("a tilted grasp");
+    assert!(found.grasps[first_tilted..].iter().all(|g| g.approach_dir()[2] < 1.0), "{:?}", found.grasps);
+    assert!(found.grasps.iter().enumerate().all(|(i, g)| g.rank == i + 1));
     // An untilted grasp still says so: every grasp off the wall's reach approaches straight down.
     assert!(
         found.grasps.iter().filter(|g| g.approach_dir()[2] < 1.0).all(|g| world_xy(g).1 > -0.08),
