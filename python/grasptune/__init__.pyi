@@ -52,8 +52,10 @@ def detect_two_finger(
     max_depth: Optional[float] = None,
     background: Optional[npt.ArrayLike] = None,
     background_threshold: Optional[float] = None,
+    background_holes_are_objects: bool = False,
     remove_floor: Optional[float] = None,
     floor_seed: int = 0,
+    camera_pose: Optional[npt.ArrayLike] = None,
     top: Optional[int] = None,
     **overrides: Any,
 ) -> Any:
@@ -63,7 +65,10 @@ def detect_two_finger(
     Workspace (as ``grasptune detect``): ``mask`` (2-D, nonzero = may hold objects), ``roi`` (u0, v0,
     u1, v1; end exclusive), ``min_depth`` / ``max_depth`` (m), ``background`` (empty-bin depth map, m)
     with ``background_threshold`` (m, default 0.02), ``remove_floor`` (RANSAC floor plane threshold, m;
-    seeded by ``floor_seed``). Bad values raise ValueError / TypeError naming the keyword."""
+    seeded by ``floor_seed``); ``background_holes_are_objects`` counts pixels where the background has no
+    reading nearby as objects (default: not). ``camera_pose``: 4x4 camera-to-world matrix (world z up):
+    the search runs gravity-aligned and grasps gain ``position_world``, ``approach_world`` (two-finger
+    also ``closing_world``). Bad values raise ValueError / TypeError naming the keyword."""
 
 def detect_suction(
     depth: npt.ArrayLike,
@@ -77,8 +82,10 @@ def detect_suction(
     max_depth: Optional[float] = None,
     background: Optional[npt.ArrayLike] = None,
     background_threshold: Optional[float] = None,
+    background_holes_are_objects: bool = False,
     remove_floor: Optional[float] = None,
     floor_seed: int = 0,
+    camera_pose: Optional[npt.ArrayLike] = None,
     top: Optional[int] = None,
     **overrides: Any,
 ) -> Any:

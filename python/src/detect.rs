@@ -5,7 +5,9 @@ use std::path::PathBuf;
 
 use grasptune::config::CellHands;
 use grasptune::depth::{read_depth, DepthMap, FloorRemoval, Intrinsics, ReadOptions, Workspace};
+use grasptune::gravity;
 use grasptune::objective::HandParams;
+use grasptune::pose::PoseDesc;
 use grasptune::sim::Hand;
 use pyo3::exceptions::{PyTypeError, PyValueError};
 use pyo3::prelude::*;
@@ -42,6 +44,7 @@ struct WorkspaceArgs<'a, 'py> {
     max_depth: Option<f64>,
     background: Option<&'a Bound<'py, PyAny>>,
     background_threshold: Option<f64>,
+    background_holes_are_objects: bool,
     remove_floor: Option<f64>,
     floor_seed: u64,
 }
@@ -87,6 +90,17 @@ fn metres(name: &str, v: f64, positive: bool) -> PyResult<f32> {
         return Err(PyValueError::new_err(format!("{name}: must be finite and {need} (metres), got {v}")));
     }
     Ok(v as f32)
+}
+
+/// `camera_pose` as a 4 x 4 camera-to-world matrix (world z up), e.g. a numpy array or nested lists.
+fn pose_from_py(m: &Bound<'_, PyAny>) -> PyResult<PoseDesc> {
+    let bad = || PyTypeError::new_err("camera_pose: expected a 4x4 array of numbers (camera to world)");
+    let rows: Vec<Vec<f64>> = m.extract().map_err(|_| bad())?;
+    if rows.len() != 4 || rows.iter().any(|r| r.len() != 4) {
+        return Err(bad());
+    }
+    let matrix: [[f64; 4]; 4] = std::array::from_fn(|i| std::array::from_fn(|j| rows[i][j]));
+    PoseDesc::from_matrix(&matrix).map_err(|e| PyValueError::new_err(format!("camera_pose: {e}")))
 }
 
 /// A keyword argument that was given and is not None.
@@ -141,7 +155,7 @@ impl WorkspaceArgs<'_, '_> {
             max_depth,
             background,
             background_threshold,
-            background_holes_are_objects: false,
+            background_holes_are_objects: self.background_holes_are_objects,
             floor,
         };
         ws.validate(w, h).map_err(lib_err)?;
@@ -170,10 +184,12 @@ fn detect_any<'py>(
     intrinsics: &Bound<'py, PyAny>,
     config: Option<PathBuf>,
     workspace: WorkspaceArgs<'_, 'py>,
+    camera_pose: Option<&Bound<'py, PyAny>>,
     top: Option<usize>,
     overrides: Option<&Bound<'py, PyDict>>,
 ) -> PyResult<Bound<'py, PyAny>> {
     let frame = frame_from_py(depth, intrinsics, &workspace)?;
+    let pose = present(camera_pose).map(pose_from_py).transpose()?;
     let params = hand_params(hand, None, &CellHands::default(), config, overrides)?;
     let top = top.unwrap_or(usize::MAX);
     if top == 0 {
@@ -184,12 +200,14 @@ fn detect_any<'py>(
             let objects = frame.workspace.object_mask(&frame.depth, &frame.k)?;
             let v = match &params {
                 HandParams::TwoFinger(p) => {
-                    let mut g = grasptune::two_finger::detect(&frame.depth, &frame.k, Some(&objects), p)?.grasps;
+                    let mut g =
+                        gravity::detect_two_finger(&frame.depth, &frame.k, Some(&objects), p, pose.as_ref())?.grasps;
                     g.truncate(top);
                     serde_json::to_value(g)
                 }
                 HandParams::Suction(p) => {
-                    let mut g = grasptune::suction::detect(&frame.depth, &frame.k, Some(&objects), p)?.grasps;
+                    let mut g =
+                        gravity::detect_suction(&frame.depth, &frame.k, Some(&objects), p, pose.as_ref())?.grasps;
                     g.truncate(top);
                     serde_json::to_value(g)
                 }
@@ -216,9 +234,13 @@ fn detect_any<'py>(
 /// an object where it is nearer than the background by more than background_threshold metres
 /// (default 0.02; --background / --background-threshold). remove_floor: find the bin floor as the
 /// dominant plane (RANSAC, seeded by floor_seed) and drop points within this many metres of it and
-/// behind it (--remove-floor / --seed). Bad values raise ValueError / TypeError naming the keyword.
+/// behind it (--remove-floor / --seed). background_holes_are_objects: pixels where the background has
+/// no reading nearby count as objects (--background-holes-are-objects; by default they do not).
+/// camera_pose: 4x4 camera-to-world matrix (world z up; --camera-pose): the search runs in a
+/// gravity-aligned view and grasps gain position_world, approach_world (and closing_world).
+/// Bad values raise ValueError / TypeError naming the keyword.
 #[pyfunction]
-#[pyo3(signature = (depth, intrinsics, config=None, mask=None, *, roi=None, min_depth=None, max_depth=None, background=None, background_threshold=None, remove_floor=None, floor_seed=0, top=None, **overrides))]
+#[pyo3(signature = (depth, intrinsics, config=None, mask=None, *, roi=None, min_depth=None, max_depth=None, background=None, background_threshold=None, background_holes_are_objects=false, remove_floor=None, floor_seed=0, camera_pose=None, top=None, **overrides))]
 #[allow(clippy::too_many_arguments)]
 pub(crate) fn detect_two_finger<'py>(
     py: Python<'py>,
@@ -231,21 +253,32 @@ pub(crate) fn detect_two_finger<'py>(
     max_depth: Option<f64>,
     background: Option<&Bound<'py, PyAny>>,
     background_threshold: Option<f64>,
+    background_holes_are_objects: bool,
     remove_floor: Option<f64>,
     floor_seed: u64,
+    camera_pose: Option<&Bound<'py, PyAny>>,
     top: Option<usize>,
     overrides: Option<&Bound<'py, PyDict>>,
 ) -> PyResult<Bound<'py, PyAny>> {
-    let ws =
-        WorkspaceArgs { mask, roi, min_depth, max_depth, background, background_threshold, remove_floor, floor_seed };
-    detect_any(py, Hand::TwoFinger, depth, intrinsics, config, ws, top, overrides)
+    let ws = WorkspaceArgs {
+        mask,
+        roi,
+        min_depth,
+        max_depth,
+        background,
+        background_threshold,
+        background_holes_are_objects,
+        remove_floor,
+        floor_seed,
+    };
+    detect_any(py, Hand::TwoFinger, depth, intrinsics, config, ws, camera_pose, top, overrides)
 }
 
 /// Suction grasps in one depth frame, best first, as a list of dicts with the JSON contract's fields
 /// (rank, u, v, position [m], score, approach [unit vector, camera frame], region, area [m^2], ...).
 /// Arguments as for `detect_two_finger`; overrides are keys of the [suction] table, e.g. cup_radius=0.01.
 #[pyfunction]
-#[pyo3(signature = (depth, intrinsics, config=None, mask=None, *, roi=None, min_depth=None, max_depth=None, background=None, background_threshold=None, remove_floor=None, floor_seed=0, top=None, **overrides))]
+#[pyo3(signature = (depth, intrinsics, config=None, mask=None, *, roi=None, min_depth=None, max_depth=None, background=None, background_threshold=None, background_holes_are_objects=false, remove_floor=None, floor_seed=0, camera_pose=None, top=None, **overrides))]
 #[allow(clippy::too_many_arguments)]
 pub(crate) fn detect_suction<'py>(
     py: Python<'py>,
@@ -258,12 +291,23 @@ pub(crate) fn detect_suction<'py>(
     max_depth: Option<f64>,
     background: Option<&Bound<'py, PyAny>>,
     background_threshold: Option<f64>,
+    background_holes_are_objects: bool,
     remove_floor: Option<f64>,
     floor_seed: u64,
+    camera_pose: Option<&Bound<'py, PyAny>>,
     top: Option<usize>,
     overrides: Option<&Bound<'py, PyDict>>,
 ) -> PyResult<Bound<'py, PyAny>> {
-    let ws =
-        WorkspaceArgs { mask, roi, min_depth, max_depth, background, background_threshold, remove_floor, floor_seed };
-    detect_any(py, Hand::Suction, depth, intrinsics, config, ws, top, overrides)
+    let ws = WorkspaceArgs {
+        mask,
+        roi,
+        min_depth,
+        max_depth,
+        background,
+        background_threshold,
+        background_holes_are_objects,
+        remove_floor,
+        floor_seed,
+    };
+    detect_any(py, Hand::Suction, depth, intrinsics, config, ws, camera_pose, top, overrides)
 }

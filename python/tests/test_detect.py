@@ -206,3 +206,28 @@ def test_two_threads_detecting_at_once_match_sequential_calls():
 def test_load_depth_errors_name_the_file(tmp_path):
     with pytest.raises(grasptune.GrasptuneError, match="missing.png"):
         grasptune.load_depth(tmp_path / "missing.png")
+
+
+def test_a_straight_down_camera_pose_adds_world_fields_and_keeps_the_grasps():
+    """camera_pose= (4x4, camera to world, world z up): a camera 0.8 m above the floor looking
+    straight down gives the same grasps plus world positions on the box top, approaches along -z."""
+    depth, k = synthetic_box_frame()
+    pose = np.array([[1.0, 0, 0, 0], [0, -1.0, 0, 0], [0, 0, -1.0, 0.8], [0, 0, 0, 1.0]])
+    for detect in (grasptune.detect_two_finger, grasptune.detect_suction):
+        plain = detect(depth, k, top=3)
+        posed = detect(depth, k, top=3, camera_pose=pose)
+        assert plain and posed
+        assert "position_world" not in plain[0]
+        best = posed[0]
+        # World z of a grasp: the box top is 0.04 m above the floor; two-finger grasps sit lower (tips).
+        assert 0.0 < best["position_world"][2] <= 0.04 + 1e-3, best
+        assert best["approach_world"][2] < -0.999, best
+        np.testing.assert_allclose(best["position"], plain[0]["position"], atol=2e-3)
+
+
+def test_a_bad_camera_pose_names_the_keyword():
+    depth, k = synthetic_box_frame()
+    with pytest.raises(TypeError, match="camera_pose"):
+        grasptune.detect_suction(depth, k, camera_pose=np.eye(3))
+    with pytest.raises(ValueError, match="camera_pose"):
+        grasptune.detect_suction(depth, k, camera_pose=2.0 * np.eye(4))
