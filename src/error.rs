@@ -63,6 +63,68 @@ pub enum Error {
     /// The input is well-formed but unusable for the request (e.g. no intrinsics given).
     #[error("{0}")]
     Usage(String),
+    // tuning
+    /// A tuning run's progress callback asked it to stop; what finished is journaled.
+    #[error(
+        "tuning stopped by the progress callback; the trials finished so far are journaled in {} (resume to continue)",
+        .out.display()
+    )]
+    TuningStopped {
+        /// The run's output folder, which holds its journal.
+        out: PathBuf,
+    },
+    /// A new tuning run was pointed at a folder that already holds a run's journal (refused so
+    /// that a finished or interrupted run is never overwritten by accident).
+    #[error("{} holds a tuning journal: pass --resume to continue that run, or choose another --out", .out.display())]
+    JournalExists {
+        /// The output folder.
+        out: PathBuf,
+    },
+    /// `--resume` was given with a shared study, whose trials live in the storage, not a journal.
+    #[error("--resume continues a local journal; a --storage study is continued by starting a worker")]
+    ResumeShared,
+    /// A worker of a shared study found its budget spent while another worker writes the exports,
+    /// and its caller needs a summary ([`crate::tuning::run_tune`]).
+    #[error(
+        "study `{study}`: its budget is spent and another worker writes the exports; run with --report-only to write them here"
+    )]
+    ExportedElsewhere {
+        /// The shared study's name.
+        study: String,
+    },
+    /// The generic tuner refused or failed, while doing `during` (say "tuner", "scene split").
+    /// The tuner's error is part of the message, so it is not also a `source()`: a printer that
+    /// walks the chain would say it twice.
+    #[error("{during}: {error}")]
+    Tuner {
+        /// What grasptune asked of the tuner.
+        during: &'static str,
+        /// What the tuner said.
+        error: grasptune_tuner::TunerError,
+    },
+    /// The tuner's shared-study loop failed (a storage, a mismatched study); its message is
+    /// shown as is, since it names the storage or the study itself.
+    #[error("{error}")]
+    SharedStudy {
+        /// What the tuner said.
+        error: grasptune_tuner::TunerError,
+    },
+    /// A run's summary rows could not be written as CSV.
+    #[error("summary CSV: {reason}")]
+    SummaryCsv {
+        /// The CSV writer's message.
+        reason: String,
+    },
+    /// Two `--part` files of one tuning command have the same part name, so their studies'
+    /// folders (`<part>-<hand>`) would clash.
+    #[error("two --part files are both named `{name}`")]
+    DuplicatePart {
+        /// The shared part name.
+        name: String,
+    },
+    /// A shared study (`--storage`) was asked of a build without its PostgreSQL client.
+    #[error("--storage needs grasptune built with the `postgres` feature")]
+    StorageNotBuilt,
 }
 
 /// Shorthand used throughout the crate.

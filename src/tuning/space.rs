@@ -17,7 +17,7 @@ pub fn search_space<P: Tunable>(pinned: &[(String, ParamValue)]) -> Result<Searc
             ));
         }
     }
-    let tuner_err = |e: grasptune_tuner::TunerError| Error::Usage(format!("search space: {e}"));
+    let tuner_err = |error| Error::Tuner { during: "search space", error };
     let mut space = SearchSpace::new();
     for spec in specs {
         if let Some((_, value)) = pinned.iter().find(|(n, _)| n == spec.name) {

@@ -52,7 +52,7 @@ pub fn apply_trial(base: &HandParams, params: &Params) -> Result<HandParams> {
 /// by `sampler`; with `warm_start`, trial 0 is `base` itself (so the study's best on its scenes is
 /// never below it). Observers, a journal or a shared storage are the caller's to add.
 pub fn new_study(base: &HandParams, sampler: Box<dyn Sampler>, seed: u64, warm_start: bool) -> Result<Study> {
-    let tuner_err = |e: grasptune_tuner::TunerError| Error::Usage(format!("tuner: {e}"));
+    let tuner_err = |error| Error::Tuner { during: "tuner", error };
     let mut study =
         Study::new(hand_search_space(base)?).with_direction(Direction::Maximize).with_seed(seed).with_sampler(sampler);
     if warm_start {

@@ -88,13 +88,13 @@ impl SharedStudy {
                 retry_for: Duration::from_secs_f64(self.retry_secs),
             };
             let s = postgres::PgStorage::new(settings, space.clone(), run)
-                .map_err(|e| Error::Usage(format!("--storage: {e}")))?;
+                .map_err(|error| Error::Tuner { during: "--storage", error })?;
             Ok(Box::new(s))
         }
         #[cfg(not(feature = "postgres"))]
         {
             let _ = (space, run, Duration::ZERO);
-            Err(Error::Usage("--storage needs grasptune built with the `postgres` feature".into()))
+            Err(Error::StorageNotBuilt)
         }
     }
 

@@ -35,7 +35,7 @@ pub fn distribution_json(spec: &ParamSpec) -> Value {
 
 /// `value` of `spec` in Optuna's internal representation.
 pub fn internal_value(spec: &ParamSpec, value: &ParamValue) -> Result<f64> {
-    let wrong = || Error::Usage(format!("parameter `{}`: value {value} does not fit its domain", spec.name));
+    let wrong = || Error::param(&spec.name, format!("value {value} does not fit its domain"));
     match (&spec.domain, value) {
         (Domain::Float { .. }, ParamValue::Float(x)) => Ok(*x),
         (Domain::Int { .. }, ParamValue::Int(x)) => Ok(*x as f64),
@@ -49,7 +49,7 @@ pub fn internal_value(spec: &ParamSpec, value: &ParamValue) -> Result<f64> {
 
 /// A parameter's value from its row (`distribution_json`, internal value), whoever wrote it.
 pub fn external_value(name: &str, distribution_json: &str, internal: f64) -> Result<ParamValue> {
-    let bad = |why: String| Error::Usage(format!("parameter `{name}`: {why}"));
+    let bad = |why: String| Error::param(name, why);
     let d: Value =
         serde_json::from_str(distribution_json).map_err(|e| bad(format!("unreadable distribution_json ({e})")))?;
     if !internal.is_finite() {
@@ -115,7 +115,7 @@ pub fn params_from_fixed(space: &SearchSpace, fixed: &Value) -> Result<Params> {
         };
         p.insert(&spec.name, value);
     }
-    space.restrict(&p).map_err(|e| Error::Usage(format!("enqueued trial: {e}")))
+    space.restrict(&p).map_err(|error| Error::Tuner { during: "enqueued trial", error })
 }
 
 /// `params` as a `fixed_params` object.
