@@ -1,14 +1,14 @@
 //! The study of a tuning run, set up in one place for `grasptune tune` ([`super::run`]) and the
 //! Python `Evaluator.tune`: the hand's search space, maximised, seeded, with the chosen sampler and
-//! (warm start) the base parameters as trial 0; the objective it races on; and the bounds on its
-//! budget and parallelism.
+//! (warm start) the base parameters as trial 0; and the bounds on its budget and parallelism. The
+//! objective it races on is [`super::trial`]'s, re-exported here where callers have found it.
 
-use grasptune_tuner::{Direction, Params, RacingConfig, Sampler, SceneObjective, SearchSpace, Study};
+use grasptune_tuner::{Direction, RacingConfig, Sampler, SearchSpace, Study};
 
-use super::run::trial_scene_score;
-use super::space::{apply, as_tuner_params, search_space};
+use super::space::{as_tuner_params, search_space};
+pub use super::trial::{apply_trial, TrialObjective};
 use crate::error::{Error, Result};
-use crate::objective::{EvalOptions, EvalScene, HandParams};
+use crate::objective::HandParams;
 
 /// Most trials one study may be given.
 pub const MAX_TRIALS: usize = 100_000;
@@ -40,14 +40,6 @@ pub fn hand_search_space(base: &HandParams) -> Result<SearchSpace> {
     }
 }
 
-/// `base` with a trial's parameters set by name.
-pub fn apply_trial(base: &HandParams, params: &Params) -> Result<HandParams> {
-    Ok(match base {
-        HandParams::TwoFinger(p) => HandParams::TwoFinger(apply(p, params)?),
-        HandParams::Suction(p) => HandParams::Suction(apply(p, params)?),
-    })
-}
-
 /// A study maximising the mean scene score over `base`'s search space, seeded by `seed`, sampled
 /// by `sampler`; with `warm_start`, trial 0 is `base` itself (so the study's best on its scenes is
 /// never below it). Observers, a journal or a shared storage are the caller's to add.
@@ -74,36 +66,14 @@ pub fn racing_config(racing: bool) -> RacingConfig {
     }
 }
 
-/// The tuner's view of the scenes: one scene's score ([`trial_scene_score`]) for one trial's
-/// parameters set over `base`; parameters that do not apply score 0.
-pub struct TrialObjective<'a> {
-    /// The scenes, indexed as the study's scene indices.
-    pub scenes: &'a [EvalScene],
-    /// What every trial's parameters are set over.
-    pub base: HandParams,
-    /// How a scene is scored.
-    pub eval: &'a EvalOptions,
-    /// A detection slower than this (ms per frame) scores 0.
-    pub max_ms: Option<f64>,
-}
-
-impl SceneObjective for TrialObjective<'_> {
-    fn n_scenes(&self) -> usize {
-        self.scenes.len()
-    }
-
-    fn evaluate_scene(&self, params: &Params, scene: usize) -> f64 {
-        apply_trial(&self.base, params)
-            .map_or(0.0, |p| trial_scene_score(&p, &self.scenes[scene], self.eval, self.max_ms))
-    }
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
     use crate::config::Config;
+    use crate::objective::EvalOptions;
     use crate::sim::Hand;
     use crate::tuning::{build_scenes, SceneSource};
+    use grasptune_tuner::SceneObjective;
 
     #[test]
     fn bounds_name_their_flags() {
