@@ -44,13 +44,52 @@ pub enum Error {
         /// The size that was found.
         got: String,
     },
-    /// A parameter (config key, CLI flag) has a value outside its valid range.
+    /// A parameter has a value outside its valid range.
     #[error("parameter `{name}`: {reason}")]
     InvalidParameter {
-        /// The parameter's name as the user wrote it (e.g. `two_finger.finger_width`).
+        /// The parameter's field name (`workspace.roi`, `two_finger.finger_width`): the config key
+        /// where there is one. The shells name it as their user typed it with
+        /// [`Error::rename_parameters`] (`--roi`, `roi=`).
         name: String,
         /// Why the value is refused.
         reason: String,
+    },
+    /// Two parameters that must be ordered are not (a range whose low end is above its high end).
+    #[error("parameter `{low}`: {low_value} is above `{high}` {high_value}")]
+    Misordered {
+        /// The parameter that must be the smaller, by field name (`workspace.min_depth`).
+        low: String,
+        /// Its value, with the unit (`0.9 m`).
+        low_value: String,
+        /// The parameter that must be the larger (`workspace.max_depth`).
+        high: String,
+        /// Its value, with the unit.
+        high_value: String,
+    },
+    /// Of parameters that exclude each other, exactly one must be given, and none or several were.
+    #[error("give exactly one of {}", quoted(names))]
+    OneOf {
+        /// The alternatives, by field name (`synth.object`, `synth.part`).
+        names: Vec<String>,
+    },
+    /// Parameters needed together were not all given.
+    #[error("{reason}: missing {}", quoted(names))]
+    MissingParameters {
+        /// The ones missing, by field name (`intrinsics.fy`).
+        names: Vec<String>,
+        /// What needs them.
+        reason: String,
+    },
+    /// An output folder already holds what the call would write there; nothing was changed. The
+    /// caller chooses another folder (or removes the old content).
+    #[error("{path}: already holds {what}; remove it or choose another `{name}`")]
+    AlreadyExists {
+        /// The folder concerned.
+        path: PathBuf,
+        /// What it holds (`a dataset`).
+        what: String,
+        /// The parameter that names the folder, by field name (`synth.out`).
+        name: String,
     },
     /// A configuration file could not be parsed or has unknown keys.
     #[error("{path}: {reason}")]
@@ -60,9 +99,14 @@ pub enum Error {
         /// The parser's message, naming the key.
         reason: String,
     },
-    /// The input is well-formed but unusable for the request (e.g. no intrinsics given).
+    /// The input is well-formed but unusable for the request, and no variant above says why.
     #[error("{0}")]
     Usage(String),
+}
+
+/// `names` as "`a`, `b`" for the messages.
+fn quoted(names: &[String]) -> String {
+    names.iter().map(|n| format!("`{n}`")).collect::<Vec<_>>().join(", ")
 }
 
 /// Shorthand used throughout the crate.
@@ -82,5 +126,49 @@ impl Error {
     /// An [`Error::InvalidParameter`].
     pub fn param(name: impl Into<String>, reason: impl Into<String>) -> Self {
         Error::InvalidParameter { name: name.into(), reason: reason.into() }
+    }
+
+    /// This error with each parameter it names passed through `rename`, the one map of a shell from
+    /// the library's field names to what its user typed (the CLI: `workspace.roi` -> `--roi`; Python:
+    /// -> `roi`). Names `rename` does not know (`None`) are kept. The library names fields rather
+    /// than flags so that each shell can name them its own way without checking everything again.
+    pub fn rename_parameters(self, rename: impl Fn(&str) -> Option<String>) -> Self {
+        let r = |name: String| rename(&name).unwrap_or(name);
+        match self {
+            Error::InvalidParameter { name, reason } => Error::InvalidParameter { name: r(name), reason },
+            Error::Misordered { low, low_value, high, high_value } => {
+                Error::Misordered { low: r(low), low_value, high: r(high), high_value }
+            }
+            Error::OneOf { names } => Error::OneOf { names: names.into_iter().map(r).collect() },
+            Error::MissingParameters { names, reason } => {
+                Error::MissingParameters { names: names.into_iter().map(r).collect(), reason }
+            }
+            Error::AlreadyExists { path, what, name } => Error::AlreadyExists { path, what, name: r(name) },
+            e => e,
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn renaming_reaches_every_named_parameter() {
+        let flag = |n: &str| (n == "workspace.min_depth").then(|| "--min-depth".to_string());
+        let e = Error::param("workspace.min_depth", "must be finite").rename_parameters(flag);
+        assert_eq!(e.to_string(), "parameter `--min-depth`: must be finite");
+        let e = Error::Misordered {
+            low: "workspace.min_depth".into(),
+            low_value: "1 m".into(),
+            high: "workspace.max_depth".into(),
+            high_value: "0.5 m".into(),
+        };
+        assert_eq!(
+            e.rename_parameters(flag).to_string(),
+            "parameter `--min-depth`: 1 m is above `workspace.max_depth` 0.5 m"
+        );
+        let e = Error::OneOf { names: vec!["workspace.min_depth".into(), "x".into()] }.rename_parameters(flag);
+        assert_eq!(e.to_string(), "give exactly one of `--min-depth`, `x`");
     }
 }
