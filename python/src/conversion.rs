@@ -18,21 +18,42 @@ pyo3::create_exception!(
     "An error reported by the grasptune library (bad file, bad parameter, size mismatch ...)."
 );
 
-/// The library's one-line message as a Python `GrasptuneError` (a `ValueError`). A parameter the
-/// library names by its CLI flag (`--trials`) is named by the Python keyword (`trials`).
+/// The library's one-line message as a Python `GrasptuneError` (a `ValueError`), each parameter it
+/// names by the keyword that sets it ([`keyword`]).
 pub(crate) fn lib_err(e: Error) -> PyErr {
-    match e {
-        Error::InvalidParameter { name, reason } if name.starts_with("--") => {
-            GrasptuneError::new_err(Error::InvalidParameter { name: keyword(&name), reason }.to_string())
-        }
-        e => GrasptuneError::new_err(e.to_string()),
-    }
+    GrasptuneError::new_err(e.rename_parameters(keyword).to_string())
 }
 
-/// The Python keyword of a CLI flag the library names (`--max-ms-per-frame` -> `max_ms_per_frame`;
-/// `--fix NAME` keeps its `NAME`). The flags whose keyword differs are listed.
-fn keyword(flag: &str) -> String {
-    let flag = flag.trim_start_matches('-');
+/// The one map from the library's field names to this module's keywords (`workspace.roi` ->
+/// `roi`), so that a message names what the user typed; `None` keeps the library's name (config
+/// keys such as `suction.cup_radius`, `intrinsics.fx` of an intrinsics dict).
+///
+/// `src/tuning/` still names its parameters by CLI flag (`--trials`, `--fix NAME`): those become
+/// the keyword of the same name (`--max-ms-per-frame` -> `max_ms_per_frame`, `--fix NAME` keeps
+/// its `NAME`), except `--scenes`, which is `n_scenes`.
+fn keyword(name: &str) -> Option<String> {
+    let kw = match name {
+        "read.depth_scale" => "depth_scale",
+        "workspace.roi" => "roi",
+        "workspace.mask" => "mask",
+        "workspace.min_depth" => "min_depth",
+        "workspace.max_depth" => "max_depth",
+        "workspace.background" => "background",
+        "workspace.background_threshold" => "background_threshold",
+        "floor.threshold" => "remove_floor",
+        "floor.seed" => "floor_seed",
+        "synth.object" => "object",
+        "synth.part" => "part",
+        "synth.scenes" => "scenes",
+        "synth.objects" => "objects",
+        "synth.out" => "out",
+        _ => return name.strip_prefix("--").map(flag_keyword),
+    };
+    Some(kw.to_string())
+}
+
+/// The keyword of a CLI flag `src/tuning/` names (without its `--`).
+fn flag_keyword(flag: &str) -> String {
     let (flag, rest) = flag.split_once(' ').map_or((flag, ""), |(f, r)| (f, r));
     let kw = match flag {
         "scenes" => "n_scenes".to_string(),

@@ -21,6 +21,7 @@ use grasptune::sim::Hand;
 use serde::Serialize;
 
 use super::detect::DetectArgs;
+use super::flags::named_by_flags;
 use super::progress;
 
 /// File extensions taken from a `--depth DIR` (the readers' formats; the file's magic number still
@@ -143,7 +144,7 @@ impl Session<'_> {
                 .frame
                 .intrinsics_for(size)
                 .and_then(|k| Ok((k, args.workspace.build(&args.frame, depth)?)))
-                .map_err(|e| e.to_string());
+                .map_err(|e| named_by_flags(e).to_string());
             *by_size = Some((size, built));
         }
         match by_size {
@@ -208,9 +209,9 @@ pub fn run(args: &DetectArgs) -> Result<()> {
                     done += 1;
                     line
                 }
-                Err(e) => failure(&path.to_string_lossy(), &e, &mut failed),
+                Err(e) => failure(&path.to_string_lossy(), e, &mut failed),
             },
-            Err((name, e)) => failure(&name, &e, &mut failed),
+            Err((name, e)) => failure(&name, e, &mut failed),
         };
         let mut out = stdout.lock();
         writeln!(out, "{line}").and_then(|()| out.flush()).map_err(|e| Error::io("<stdout>", e))
@@ -243,9 +244,9 @@ pub fn run(args: &DetectArgs) -> Result<()> {
 }
 
 /// The JSON line of a failed frame; the error also goes to stderr as one line.
-fn failure(file: &str, e: &Error, failed: &mut usize) -> String {
+fn failure(file: &str, e: Error, failed: &mut usize) -> String {
     *failed += 1;
-    let mut msg = e.to_string().replace('\n', " ");
+    let mut msg = named_by_flags(e).to_string().replace('\n', " ");
     if !msg.contains(file) {
         msg = format!("{file}: {msg}");
     }

@@ -4,6 +4,7 @@
 mod detect;
 mod detect_batch;
 mod eval;
+mod flags;
 mod input;
 mod judge;
 mod progress;
@@ -74,7 +75,7 @@ pub fn main() -> ExitCode {
     match result {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
-            let msg = e.to_string().replace('\n', " ");
+            let msg = flags::named_by_flags(e).to_string().replace('\n', " ");
             eprintln!("error: {msg}");
             ExitCode::FAILURE
         }

@@ -40,7 +40,12 @@ pub struct SynthArgs {
 /// Runs `synth`.
 pub fn run(args: SynthArgs) -> Result<()> {
     if args.out.join("dataset.toml").exists() {
-        return Err(Error::Usage(format!("{} already holds a dataset; choose another --out", args.out.display())));
+        // Checked again by the library before it writes; here before the part and cell are read.
+        return Err(Error::AlreadyExists {
+            path: args.out.clone(),
+            what: "a dataset".into(),
+            name: "synth.out".into(),
+        });
     }
     let request = SynthRequest {
         object: args.object,

@@ -105,8 +105,9 @@ impl SynthRequest<'_> {
                 format!("--part {}", self.part.expect("given").display()),
             ),
             (None, Some(kind)) => (self.objects.unwrap_or_else(|| default_pile_size(kind)), format!("--object {kind}")),
-            (Some(_), Some(_)) => return Err(Error::Usage("give an object type or a part file, not both".into())),
-            (None, None) => return Err(Error::Usage("give --object TYPE or --part PART.toml".into())),
+            (Some(_), Some(_)) | (None, None) => {
+                return Err(Error::OneOf { names: vec!["synth.object".into(), "synth.part".into()] })
+            }
         };
         let mut opts = SynthOptions::new(self.object.unwrap_or(ObjectKind::Nugget), self.scenes, objects, self.seed);
         let mut command = String::from("grasptune synth");
@@ -155,10 +156,10 @@ pub fn synth(
 /// [`synth`] with every option.
 pub fn synth_with(opts: &SynthOptions, out: &Path, progress: Option<&dyn Fn(usize)>) -> Result<Dataset> {
     if opts.scenes == 0 || opts.scenes > 10_000 {
-        return Err(Error::param("scenes", format!("{} scenes: must be in 1..=10000", opts.scenes)));
+        return Err(Error::param("synth.scenes", format!("{} scenes: must be in 1..=10000", opts.scenes)));
     }
     if opts.objects_per_scene == 0 {
-        return Err(Error::param("objects", "at least one object per scene"));
+        return Err(Error::param("synth.objects", "at least one object per scene"));
     }
     opts.bin.validate()?;
     opts.sensor.validate()?;
@@ -201,10 +202,11 @@ pub fn synth_with(opts: &SynthOptions, out: &Path, progress: Option<&dyn Fn(usiz
     let meta_path = out.join("dataset.toml");
     meta.validate(&meta_path)?;
     if meta_path.exists() || out.join("scenes").exists() {
-        return Err(Error::Usage(format!(
-            "{}: already holds a dataset; remove it or choose another --out",
-            out.display()
-        )));
+        return Err(Error::AlreadyExists {
+            path: out.to_path_buf(),
+            what: "a dataset".into(),
+            name: "synth.out".into(),
+        });
     }
     for i in 0..opts.scenes {
         let (pile_seed, sensor_seed) = (scene_seed(opts.seed, i, 0), scene_seed(opts.seed, i, 1));

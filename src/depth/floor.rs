@@ -35,7 +35,7 @@ pub const SCORING_POINTS: usize = 4096;
 /// Least-squares refinement rounds after RANSAC.
 const REFINE_ROUNDS: usize = 3;
 
-/// Settings of floor removal (`--remove-floor M` sets the threshold).
+/// Settings of floor removal (`--remove-floor M` / `remove_floor=` set the threshold).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct FloorRemoval {
     /// Distance from the plane (metres) within which a point is floor; points behind the plane are
@@ -56,10 +56,7 @@ impl FloorRemoval {
     /// Checks the threshold (finite, > 0) and the iteration count (1..=100000).
     pub fn validate(&self) -> Result<()> {
         if !(self.threshold.is_finite() && self.threshold > 0.0) {
-            return Err(Error::param(
-                "--remove-floor",
-                format!("threshold must be finite and > 0 m, got {}", self.threshold),
-            ));
+            return Err(Error::param("floor.threshold", format!("must be finite and > 0 m, got {}", self.threshold)));
         }
         if !(1..=100_000).contains(&self.iterations) {
             return Err(Error::param("floor.iterations", format!("must be in 1..=100000, got {}", self.iterations)));

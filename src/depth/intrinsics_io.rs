@@ -73,8 +73,9 @@ pub fn parse_intrinsics(path: &Path, text: &str, image_size: Option<(usize, usiz
     Intrinsics::new(width, height, fx, fy, cx, cy).map_err(|e| Error::format(path, e.to_string()))
 }
 
-/// Intrinsics from `--fx/--fy/--cx/--cy` and the depth image's size; every flag is required (no
-/// guessed principal point), and a missing one is named.
+/// Intrinsics from the four numbers (the CLI's `--fx/--fy/--cx/--cy`) and the depth image's size;
+/// every one is required (no guessed principal point), and the missing ones are named
+/// (`intrinsics.fx`, ...: [`Error::MissingParameters`]).
 pub fn intrinsics_from_flags(
     fx: Option<f64>,
     fy: Option<f64>,
@@ -82,24 +83,25 @@ pub fn intrinsics_from_flags(
     cy: Option<f64>,
     image_size: (usize, usize),
 ) -> Result<Intrinsics> {
-    let missing: Vec<&str> = [("--fx", fx), ("--fy", fy), ("--cx", cx), ("--cy", cy)]
-        .iter()
-        .filter(|(_, v)| v.is_none())
-        .map(|(n, _)| *n)
-        .collect();
+    let missing: Vec<String> =
+        [("intrinsics.fx", fx), ("intrinsics.fy", fy), ("intrinsics.cx", cx), ("intrinsics.cy", cy)]
+            .iter()
+            .filter(|(_, v)| v.is_none())
+            .map(|(n, _)| n.to_string())
+            .collect();
     if !missing.is_empty() {
-        return Err(Error::Usage(format!(
-            "no intrinsics: pass --intrinsics FILE or all of --fx --fy --cx --cy (missing {})",
-            missing.join(" ")
-        )));
+        return Err(Error::MissingParameters {
+            names: missing,
+            reason: "no intrinsics: give an intrinsics file or all of fx, fy, cx, cy".into(),
+        });
     }
     let (fx, fy, cx, cy) = (fx.unwrap(), fy.unwrap(), cx.unwrap(), cy.unwrap());
-    for (name, v) in [("--fx", fx), ("--fy", fy)] {
+    for (name, v) in [("intrinsics.fx", fx), ("intrinsics.fy", fy)] {
         if !(v.is_finite() && v > 0.0) {
             return Err(Error::param(name, format!("focal length must be finite and > 0, got {v}")));
         }
     }
-    for (name, v) in [("--cx", cx), ("--cy", cy)] {
+    for (name, v) in [("intrinsics.cx", cx), ("intrinsics.cy", cy)] {
         if !v.is_finite() {
             return Err(Error::param(name, format!("principal point must be finite, got {v}")));
         }
@@ -276,7 +278,7 @@ mod tests {
     #[test]
     fn flags_need_all_four_values() {
         let err = intrinsics_from_flags(Some(500.0), None, Some(1.0), None, (64, 48)).unwrap_err().to_string();
-        assert!(err.contains("--fy") && err.contains("--cy"), "{err}");
+        assert!(err.contains("`intrinsics.fy`, `intrinsics.cy`"), "{err}");
         let k = intrinsics_from_flags(Some(500.0), Some(500.0), Some(31.5), Some(23.5), (64, 48)).unwrap();
         assert_eq!(k.width, 64);
         assert!(intrinsics_from_flags(Some(-1.0), Some(500.0), Some(1.0), Some(1.0), (64, 48)).is_err());

@@ -38,10 +38,10 @@ impl ReadOptions {
     /// Checks that the scale is finite and positive and the pixel limit non-zero.
     pub fn validate(&self) -> Result<()> {
         if !(self.depth_scale.is_finite() && self.depth_scale > 0.0) {
-            return Err(Error::param("--depth-scale", format!("must be finite and > 0, got {}", self.depth_scale)));
+            return Err(Error::param("read.depth_scale", format!("must be finite and > 0, got {}", self.depth_scale)));
         }
         if self.max_pixels == 0 {
-            return Err(Error::param("max_pixels", "must be > 0"));
+            return Err(Error::param("read.max_pixels", "must be > 0"));
         }
         Ok(())
     }

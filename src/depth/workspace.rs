@@ -4,7 +4,7 @@
 //! because the floor and the bin walls are real geometry that fingers and suction tools collide
 //! with. A pixel is an object pixel iff all of these hold:
 //! - it has a reading;
-//! - it lies inside the ROI (`--roi U0,V0,U1,V1`, end exclusive) and is set in the mask (`--mask`);
+//! - it lies inside the ROI (`roi`, `[u0, v0, u1, v1]`, end exclusive) and is set in the `mask`;
 //! - its depth is inside `[min_depth, max_depth]`;
 //! - it is foreground against the background frame (see [`super::background`] for the rule at
 //!   background holes);
@@ -13,6 +13,9 @@
 //! The floor plane is fitted to the readings inside ROI and mask only, *before* background
 //! subtraction and the depth range: those criteria may well have removed the floor already, and a
 //! plane fitted to the remaining object pixels would be an object's face.
+//!
+//! Errors name the fields `workspace.roi`, `workspace.mask`, ..., `floor.threshold`; the CLI and
+//! Python name them as their users typed them (`--roi`, `roi=`).
 
 use super::background::foreground;
 use super::floor::{fit_floor, in_front_of_plane, FloorRemoval, PlaneFit};
@@ -59,10 +62,11 @@ impl Default for Workspace {
     }
 }
 
-/// Parses `--roi U0,V0,U1,V1` (four non-negative integers; end exclusive).
+/// Parses a ROI written `U0,V0,U1,V1` (four non-negative integers; end exclusive).
 pub fn parse_roi(text: &str) -> Result<[usize; 4]> {
     let parts: Vec<&str> = text.split(',').map(str::trim).collect();
-    let bad = || Error::param("--roi", format!("expected U0,V0,U1,V1 (four non-negative integers), got {text:?}"));
+    let bad =
+        || Error::param("workspace.roi", format!("expected U0,V0,U1,V1 (four non-negative integers), got {text:?}"));
     if parts.len() != 4 {
         return Err(bad());
     }
@@ -79,31 +83,37 @@ impl Workspace {
     pub fn validate(&self, w: usize, h: usize) -> Result<()> {
         if let Some([u0, v0, u1, v1]) = self.roi {
             if u0 >= u1 || v0 >= v1 {
-                return Err(Error::param("--roi", format!("{u0},{v0},{u1},{v1} is empty (need U0 < U1 and V0 < V1)")));
+                return Err(Error::param(
+                    "workspace.roi",
+                    format!("{u0},{v0},{u1},{v1} is empty (need U0 < U1 and V0 < V1)"),
+                ));
             }
             if u1 > w || v1 > h {
-                return Err(Error::param("--roi", format!("{u0},{v0},{u1},{v1} reaches outside the {w}x{h} image")));
+                return Err(Error::param(
+                    "workspace.roi",
+                    format!("{u0},{v0},{u1},{v1} reaches outside the {w}x{h} image"),
+                ));
             }
         }
         if let Some(m) = &self.mask {
-            m.check_size(w, h, "--mask vs depth image")?;
+            m.check_size(w, h, "workspace.mask vs depth image")?;
         }
         if let Some(b) = &self.background {
             if (b.width(), b.height()) != (w, h) {
                 return Err(Error::SizeMismatch {
-                    what: "--background vs depth image".into(),
+                    what: "workspace.background vs depth image".into(),
                     expected: format!("{w}x{h}"),
                     got: format!("{}x{}", b.width(), b.height()),
                 });
             }
             if !(self.background_threshold.is_finite() && self.background_threshold >= 0.0) {
                 return Err(Error::param(
-                    "--background-threshold",
+                    "workspace.background_threshold",
                     format!("must be finite and >= 0 m, got {}", self.background_threshold),
                 ));
             }
         }
-        for (name, d) in [("--min-depth", self.min_depth), ("--max-depth", self.max_depth)] {
+        for (name, d) in [("workspace.min_depth", self.min_depth), ("workspace.max_depth", self.max_depth)] {
             if let Some(d) = d {
                 if !(d.is_finite() && d >= 0.0) {
                     return Err(Error::param(name, format!("must be finite and >= 0 m, got {d}")));
@@ -112,7 +122,12 @@ impl Workspace {
         }
         if let (Some(lo), Some(hi)) = (self.min_depth, self.max_depth) {
             if lo > hi {
-                return Err(Error::param("--min-depth", format!("{lo} m is above --max-depth {hi} m")));
+                return Err(Error::Misordered {
+                    low: "workspace.min_depth".into(),
+                    low_value: format!("{lo} m"),
+                    high: "workspace.max_depth".into(),
+                    high_value: format!("{hi} m"),
+                });
             }
         }
         if let Some(f) = &self.floor {
@@ -176,19 +191,19 @@ mod tests {
     use super::*;
 
     #[test]
-    fn roi_parsing_and_validation_name_the_flag() {
+    fn roi_parsing_and_validation_name_the_field() {
         assert_eq!(parse_roi("1, 2,30,40").unwrap(), [1, 2, 30, 40]);
-        assert!(parse_roi("1,2,3").unwrap_err().to_string().contains("--roi"));
-        assert!(parse_roi("1,2,3,x").unwrap_err().to_string().contains("--roi"));
+        assert!(parse_roi("1,2,3").unwrap_err().to_string().contains("workspace.roi"));
+        assert!(parse_roi("1,2,3,x").unwrap_err().to_string().contains("workspace.roi"));
         let ws = Workspace { roi: Some([0, 0, 50, 10]), ..Default::default() };
-        assert!(ws.validate(40, 40).unwrap_err().to_string().contains("--roi"));
+        assert!(ws.validate(40, 40).unwrap_err().to_string().contains("workspace.roi"));
         let ws = Workspace { roi: Some([5, 5, 5, 10]), ..Default::default() };
-        assert!(ws.validate(40, 40).unwrap_err().to_string().contains("--roi"));
+        assert!(ws.validate(40, 40).unwrap_err().to_string().contains("workspace.roi"));
     }
 
     #[test]
     fn inverted_depth_range_is_refused() {
         let ws = Workspace { min_depth: Some(1.0), max_depth: Some(0.5), ..Default::default() };
-        assert!(ws.validate(10, 10).unwrap_err().to_string().contains("--min-depth"));
+        assert!(ws.validate(10, 10).unwrap_err().to_string().contains("workspace.min_depth"));
     }
 }

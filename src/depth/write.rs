@@ -18,7 +18,7 @@ use crate::fsutil::write_atomic_with;
 /// A reading that would round to 0 (it would turn into "no reading") or above 65535 is an error.
 pub fn quantise_u16(depth: &DepthMap, depth_scale: f64) -> Result<Vec<u16>> {
     if !(depth_scale.is_finite() && depth_scale > 0.0) {
-        return Err(Error::param("--depth-scale", format!("must be finite and > 0, got {depth_scale}")));
+        return Err(Error::param("depth_scale", format!("must be finite and > 0, got {depth_scale}")));
     }
     depth
         .data()
@@ -32,7 +32,7 @@ pub fn quantise_u16(depth: &DepthMap, depth_scale: f64) -> Result<Vec<u16>> {
                 Ok(q as u16)
             } else {
                 Err(Error::param(
-                    "--depth-scale",
+                    "depth_scale",
                     format!("depth {z} m is {q} units of {depth_scale} m, outside the 16-bit PNG range 1..=65535"),
                 ))
             }

@@ -192,7 +192,7 @@ pub fn write_output<G: Serialize + CsvRow>(out: &DetectOutput<G>, path: &Path) -
         Some("json") => (to_json(out) + "\n").into_bytes(),
         _ => {
             return Err(Error::param(
-                "--output",
+                "output",
                 format!("{}: unknown extension; expected .json or .csv", path.display()),
             ))
         }
@@ -267,7 +267,7 @@ mod tests {
         let dir = tempfile::tempdir().unwrap();
         let path = dir.path().join("g.txt");
         let out = DetectOutput::new(Hand::Suction, 640, 480, 1.0, vec![suction()]);
-        assert!(write_output(&out, &path).unwrap_err().to_string().contains("--output"));
+        assert!(write_output(&out, &path).unwrap_err().to_string().contains("parameter `output`"));
         assert!(!path.exists());
     }
 }

@@ -119,7 +119,9 @@ fn intrinsics_from_flags_work_and_missing_intrinsics_are_named() {
     ]);
     assert!(ok.status.success(), "{}", String::from_utf8_lossy(&ok.stderr));
     assert_clean_failure(&run(&["detect", "--hand", "suction", "--depth", d]), "intrinsics");
-    assert_clean_failure(&run(&["detect", "--hand", "suction", "--depth", d, "--fx", "300"]), "--fy");
+    // The library names the fields (`intrinsics.fy`); the message names the flags the user left out.
+    let missing = run(&["detect", "--hand", "suction", "--depth", d, "--fx", "300"]);
+    assert_clean_failure(&missing, "missing `--fy`, `--cx`, `--cy`");
 }
 
 #[test]
@@ -234,10 +236,15 @@ fn absurd_flags_are_refused() {
     let (d, i) = (depth.to_str().unwrap(), intr.to_str().unwrap());
     let base = ["detect", "--hand", "suction", "--depth", d, "--intrinsics", i];
     let with = |extra: &[&str]| run(&[&base[..], extra].concat());
-    assert_clean_failure(&with(&["--depth-scale=-1"]), "depth");
-    assert_clean_failure(&with(&["--roi", "0,0,999,999"]), "roi");
+    // The library names fields (`workspace.roi`); the CLI's message names the flag the user typed.
+    assert_clean_failure(&with(&["--depth-scale=-1"]), "parameter `--depth-scale`");
+    assert_clean_failure(&with(&["--roi", "0,0,999,999"]), "parameter `--roi`");
     assert_clean_failure(&with(&["--top", "0"]), "--top");
-    assert_clean_failure(&with(&["--remove-floor", "nan"]), "floor");
+    assert_clean_failure(&with(&["--remove-floor", "nan"]), "parameter `--remove-floor`");
+    assert_clean_failure(
+        &with(&["--min-depth", "0.9", "--max-depth", "0.5"]),
+        "parameter `--min-depth`: 0.9 m is above `--max-depth` 0.5 m",
+    );
     assert_clean_failure(&with(&["--max-pixels", "100"]), "limit");
     assert_clean_failure(&run(&["detect", "--hand", "three-finger", "--depth", d, "--intrinsics", i]), "three-finger");
     assert_clean_failure(&run(&["detect", "--hand", "suction", "--depth", d, "--intrinsics", i, "--bogus"]), "--bogus");
@@ -431,4 +438,13 @@ fn detect_on_a_dataset_scene_gives_evals_grasps() {
     let out = run(&["detect", "--hand", "suction", "--dataset", ds.to_str().unwrap(), "--scene", "nope"]);
     assert!(!out.status.success());
     assert!(String::from_utf8_lossy(&out.stderr).contains("no scene `nope`"));
+}
+
+#[test]
+fn synth_refuses_a_folder_that_holds_a_dataset_naming_out() {
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::write(dir.path().join("dataset.toml"), "").unwrap();
+    let out = dir.path().to_str().unwrap();
+    let refused = run(&["synth", "--object", "nugget", "--scenes", "1", "--out", out]);
+    assert_clean_failure(&refused, "already holds a dataset; remove it or choose another `--out`");
 }

@@ -58,8 +58,9 @@ fn synthetic_dataset_round_trips_and_rebuilt_scenes_render_identically() {
         assert_eq!(scene.intrinsics, opts.bin.intrinsics);
     }
     // A second run into the same folder is refused, not mixed in.
-    let err = synth_with(&opts, &out, None).err().unwrap().to_string();
-    assert!(err.contains("already holds a dataset"), "{err}");
+    let err = synth_with(&opts, &out, None).err().unwrap();
+    assert!(matches!(err, grasptune::Error::AlreadyExists { ref name, .. } if name == "synth.out"), "{err}");
+    assert!(err.to_string().contains("already holds a dataset"), "{err}");
 }
 
 /// A recorded-data layout: depth + intrinsics in dataset.toml, labels only.

@@ -334,7 +334,7 @@ fn bad_pfm_headers_and_depth_scales_are_errors() {
     let d = dir.path().join("d.npy");
     write_depth_npy(&d, &sample_depth()).unwrap();
     for s in [0.0, -0.001, f64::NAN] {
-        assert!(err_text(read_depth(&d, &opts(s))).contains("--depth-scale"));
+        assert!(err_text(read_depth(&d, &opts(s))).contains("parameter `read.depth_scale`"));
     }
 }
 
@@ -423,7 +423,11 @@ fn ros_camera_info_yaml_both_styles() {
 fn intrinsics_from_flags_builds_the_image_size_in() {
     let k = intrinsics_from_flags(Some(500.0), Some(500.0), Some(159.5), Some(119.5), (320, 240)).unwrap();
     assert_eq!((k.width, k.height), (320, 240));
-    assert!(err_text(intrinsics_from_flags(None, Some(1.0), Some(1.0), Some(1.0), (320, 240))).contains("--fx"));
+    let missing = intrinsics_from_flags(None, Some(1.0), Some(1.0), Some(1.0), (320, 240));
+    assert!(
+        matches!(&missing, Err(Error::MissingParameters { names, .. }) if names == &["intrinsics.fx"]),
+        "{missing:?}"
+    );
 }
 
 // ---------------------------------------------------------------- real ARC frames
@@ -590,15 +594,15 @@ fn workspace_size_mismatches_are_clear_errors() {
     let d = DepthMap::filled(40, 30, 0.8).unwrap();
     let k = Intrinsics::new(40, 30, 30.0, 30.0, 19.5, 14.5).unwrap();
     let ws = Workspace { mask: Some(Mask::filled(41, 30, true)), ..Default::default() };
-    assert!(err_text(ws.object_mask(&d, &k)).contains("--mask"));
+    assert!(err_text(ws.object_mask(&d, &k)).contains("workspace.mask"));
     let ws = Workspace { background: Some(DepthMap::filled(40, 31, 0.9).unwrap()), ..Default::default() };
-    assert!(err_text(ws.object_mask(&d, &k)).contains("--background"));
+    assert!(err_text(ws.object_mask(&d, &k)).contains("workspace.background"));
     let ws = Workspace { roi: Some([0, 0, 41, 30]), ..Default::default() };
-    assert!(err_text(ws.object_mask(&d, &k)).contains("--roi"));
+    assert!(err_text(ws.object_mask(&d, &k)).contains("parameter `workspace.roi`"));
     let k2 = Intrinsics::new(80, 60, 30.0, 30.0, 19.5, 14.5).unwrap();
     assert!(matches!(Workspace::default().object_mask(&d, &k2), Err(Error::SizeMismatch { .. })));
     let ws = Workspace { floor: Some(FloorRemoval::new(f32::NAN)), ..Default::default() };
-    assert!(err_text(ws.object_mask(&d, &k)).contains("--remove-floor"));
+    assert!(err_text(ws.object_mask(&d, &k)).contains("parameter `floor.threshold`"));
 }
 
 // ---------------------------------------------------------------- RANSAC property

@@ -1,0 +1,51 @@
+//! The one map from the library's field names to this CLI's flags: the library's errors name
+//! fields (`workspace.roi`), the user typed flags (`--roi`), and the message must name what they
+//! typed. Python has its own map (`python/src/conversion.rs`).
+
+use grasptune::Error;
+
+/// The flag that sets the library field `field`, where a command has one.
+fn flag_of(field: &str) -> Option<&'static str> {
+    Some(match field {
+        "read.depth_scale" => "--depth-scale",
+        "read.max_pixels" => "--max-pixels",
+        "intrinsics.fx" => "--fx",
+        "intrinsics.fy" => "--fy",
+        "intrinsics.cx" => "--cx",
+        "intrinsics.cy" => "--cy",
+        "workspace.roi" => "--roi",
+        "workspace.mask" => "--mask",
+        "workspace.min_depth" => "--min-depth",
+        "workspace.max_depth" => "--max-depth",
+        "workspace.background" => "--background",
+        "workspace.background_threshold" => "--background-threshold",
+        "floor.threshold" => "--remove-floor",
+        "floor.seed" => "--seed",
+        "output" => "--output",
+        "synth.object" => "--object",
+        "synth.part" => "--part",
+        "synth.scenes" => "--scenes",
+        "synth.objects" => "--objects",
+        "synth.out" => "--out",
+        _ => return None,
+    })
+}
+
+/// `e` naming flags instead of the library's fields (unknown names are kept: config keys such as
+/// `suction.cup_radius` are what a config file holds).
+pub fn named_by_flags(e: Error) -> Error {
+    e.rename_parameters(|field| flag_of(field).map(str::to_string))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn workspace_fields_become_flags() {
+        let e = named_by_flags(Error::param("workspace.roi", "is empty"));
+        assert_eq!(e.to_string(), "parameter `--roi`: is empty");
+        let e = named_by_flags(Error::param("suction.cup_radius", "must be > 0"));
+        assert_eq!(e.to_string(), "parameter `suction.cup_radius`: must be > 0");
+    }
+}
