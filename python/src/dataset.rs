@@ -33,9 +33,6 @@ pub(crate) fn synth(
 ) -> PyResult<PyDataset> {
     let out = out.ok_or_else(|| PyValueError::new_err("out: give the folder to write the dataset into"))?;
     let object = object.map(parse_kind).transpose()?;
-    if object.is_some() == part.is_some() {
-        return Err(PyValueError::new_err("give object=TYPE or part=PART.toml (one of them)"));
-    }
     let request = SynthRequest { object, part: part.as_deref(), cell: cell.as_deref(), scenes, objects, seed };
     let opts = request.options(&out).map_err(lib_err)?;
     let ds = py.detach(|| synth_with(&opts, &out, None)).map_err(lib_err)?;

@@ -49,8 +49,9 @@ struct WorkspaceArgs<'a, 'py> {
     floor_seed: u64,
 }
 
-/// `roi` as (u0, v0, u1, v1): four non-negative integers, u0 < u1 <= width, v0 < v1 <= height.
-fn roi_from_py(roi: &Bound<'_, PyAny>, w: usize, h: usize) -> PyResult<[usize; 4]> {
+/// `roi` as (u0, v0, u1, v1): four non-negative integers (the library checks that the rectangle is
+/// non-empty and inside the image).
+fn roi_from_py(roi: &Bound<'_, PyAny>) -> PyResult<[usize; 4]> {
     let bad_type = || PyTypeError::new_err(format!("roi: expected (u0, v0, u1, v1), four integers, got {}", roi));
     if roi.is_instance_of::<PyString>() {
         return Err(bad_type());
@@ -70,26 +71,7 @@ fn roi_from_py(roi: &Bound<'_, PyAny>, w: usize, h: usize) -> PyResult<[usize; 4
         }
         *o = v as usize;
     }
-    let [u0, v0, u1, v1] = out;
-    if u0 >= u1 || v0 >= v1 {
-        return Err(PyValueError::new_err(format!(
-            "roi: ({u0}, {v0}, {u1}, {v1}) is empty (need u0 < u1 and v0 < v1; the end is exclusive)"
-        )));
-    }
-    if u1 > w || v1 > h {
-        return Err(PyValueError::new_err(format!("roi: ({u0}, {v0}, {u1}, {v1}) reaches outside the {w}x{h} image")));
-    }
     Ok(out)
-}
-
-/// A length in metres from keyword `name`: finite and >= 0 (> 0 when `positive`).
-fn metres(name: &str, v: f64, positive: bool) -> PyResult<f32> {
-    let ok = v.is_finite() && if positive { v > 0.0 } else { v >= 0.0 };
-    if !ok {
-        let need = if positive { "> 0" } else { ">= 0" };
-        return Err(PyValueError::new_err(format!("{name}: must be finite and {need} (metres), got {v}")));
-    }
-    Ok(v as f32)
 }
 
 /// `camera_pose` as a 4 x 4 camera-to-world matrix (world z up), e.g. a numpy array or nested lists.
@@ -109,17 +91,12 @@ fn present<'a, 'py>(o: Option<&'a Bound<'py, PyAny>>) -> Option<&'a Bound<'py, P
 }
 
 impl WorkspaceArgs<'_, '_> {
-    /// The workspace for a `w` x `h` frame; errors name the Python keyword.
+    /// The workspace for a `w` x `h` frame; errors name the Python keyword. The values are checked
+    /// by [`Workspace::validate`] (its errors name fields, [`lib_err`] maps them to keywords); here
+    /// only what the library cannot see: Python types, numpy shapes, a threshold without background.
     fn build(&self, w: usize, h: usize) -> PyResult<Workspace> {
         let mask = present(self.mask).map(|m| mask_from_py(m, w, h)).transpose()?;
-        let roi = present(self.roi).map(|r| roi_from_py(r, w, h)).transpose()?;
-        let min_depth = self.min_depth.map(|d| metres("min_depth", d, false)).transpose()?;
-        let max_depth = self.max_depth.map(|d| metres("max_depth", d, false)).transpose()?;
-        if let (Some(lo), Some(hi)) = (min_depth, max_depth) {
-            if lo > hi {
-                return Err(PyValueError::new_err(format!("min_depth: {lo} m is above max_depth {hi} m")));
-            }
-        }
+        let roi = present(self.roi).map(roi_from_py).transpose()?;
         let background = match present(self.background) {
             Some(b) => {
                 let bg = depth_arg(b, "background")?;
@@ -140,19 +117,15 @@ impl WorkspaceArgs<'_, '_> {
                     "background_threshold: only meaningful with background= (the empty bin's depth map)",
                 ))
             }
-            (Some(t), Some(_)) => metres("background_threshold", t, false)?,
+            (Some(t), Some(_)) => t as f32,
             (None, _) => Workspace::default().background_threshold,
         };
-        let floor = self
-            .remove_floor
-            .map(|t| metres("remove_floor", t, true))
-            .transpose()?
-            .map(|threshold| FloorRemoval { seed: self.floor_seed, ..FloorRemoval::new(threshold) });
+        let floor = self.remove_floor.map(|t| FloorRemoval { seed: self.floor_seed, ..FloorRemoval::new(t as f32) });
         let ws = Workspace {
             roi,
             mask,
-            min_depth,
-            max_depth,
+            min_depth: self.min_depth.map(|d| d as f32),
+            max_depth: self.max_depth.map(|d| d as f32),
             background,
             background_threshold,
             background_holes_are_objects: self.background_holes_are_objects,

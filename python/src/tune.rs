@@ -52,7 +52,7 @@ pub(crate) fn evaluator_tune<'py>(
         (None, None) => None,
         (Some(url), Some(name)) => {
             let s = SharedStudy::new(&url, &name);
-            s.validate().map_err(|e| PyValueError::new_err(e.to_string()))?;
+            s.validate().map_err(lib_err)?;
             Some(s)
         }
         _ => return Err(PyValueError::new_err("give storage=URL and study=NAME together")),

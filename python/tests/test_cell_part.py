@@ -99,7 +99,7 @@ def test_bad_cell_and_part_arguments_are_clear_errors(tmp_path):
         grasptune.Evaluator("hinge", part=RING)
     with pytest.raises(ValueError, match="part"):
         grasptune.Evaluator()
-    with pytest.raises(ValueError, match="one of them"):
+    with pytest.raises(ValueError, match="exactly one of `object`, `part`"):
         grasptune.synth("hinge", scenes=1, out=tmp_path / "y", part=RING)
     with pytest.raises(ValueError, match="not several"):
         grasptune.tune("hinge", part=RING, out=tmp_path / "t", trials=1)
