@@ -112,7 +112,8 @@ impl StageTimings {
     }
 }
 
-/// The working image's placement: working pixel (i, j) averages the input pixels
+/// The working frame: the working image's placement (the two-finger estimator's is
+/// [`crate::two_finger::WorkingFrame`]). Working pixel (i, j) averages the input pixels
 /// `[u0 + i scale, u0 + (i + 1) scale) x [v0 + j scale, v0 + (j + 1) scale)`.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub struct WorkingFrame {
@@ -263,7 +264,7 @@ struct FlatLevel {
     /// Poses refused by the interference check over all regions.
     refused: usize,
     /// The first free pose of each region that has one.
-    candidates: Vec<rank::Candidate>,
+    candidates: Vec<rank::RegionCandidate>,
     /// Wall time of the flat mask, the watershed and the regions.
     segment: Duration,
     /// Wall time of the grades and the interference walk.
@@ -301,7 +302,7 @@ impl FlatLevel {
         }
         self.region_count += covered[1..].iter().filter(|&&c| !c).count();
         let candidates = regular.candidates.into_iter().filter(|c| !covered[c.region as usize]);
-        self.candidates.extend(candidates.map(|c| rank::Candidate { region: offset + c.region, ..c }));
+        self.candidates.extend(candidates.map(|c| rank::RegionCandidate { region: offset + c.region, ..c }));
         self.flat = regular.flat;
         self
     }
@@ -362,7 +363,7 @@ fn flat_level(surface: &Surface, threshold: f64, level: u8, params: &SuctionPara
     let hand = ToolEnvelope::of(params);
     let max_angle = params.max_approach_angle_deg.to_radians();
     let top_z = score::pile_top(cloud, &regions).unwrap_or(0.0);
-    let walks: Vec<(usize, Option<rank::Candidate>)> = regions
+    let walks: Vec<(usize, Option<rank::RegionCandidate>)> = regions
         .par_iter()
         .map(|region| {
             // The walk tries at most `max_trials` pixels, best first: only those are kept.

@@ -14,7 +14,7 @@ use crate::grasp::SuctionGrasp;
 
 /// One region's candidate: its best interference-free pixel.
 #[derive(Clone, Copy, Debug)]
-pub struct Candidate {
+pub struct RegionCandidate {
     /// The pixel and its metrics.
     pub pixel: PixelScore,
     /// The region's label.
@@ -27,7 +27,7 @@ pub struct Candidate {
 
 /// Best first: the strict level's, then higher score, then smaller tie-break metric, then smaller
 /// region label.
-pub fn order(a: &Candidate, b: &Candidate, tie: TieBreak) -> Ordering {
+pub fn order(a: &RegionCandidate, b: &RegionCandidate, tie: TieBreak) -> Ordering {
     a.level
         .cmp(&b.level)
         .then(b.pixel.score.cmp(&a.pixel.score))
@@ -41,7 +41,7 @@ pub fn order(a: &Candidate, b: &Candidate, tie: TieBreak) -> Ordering {
 pub fn rank(
     cloud: &Cloud,
     normals: &[[f32; 3]],
-    mut candidates: Vec<Candidate>,
+    mut candidates: Vec<RegionCandidate>,
     tie: TieBreak,
     min_separation: f64,
 ) -> Vec<SuctionGrasp> {
@@ -76,6 +76,6 @@ pub fn rank(
 }
 
 /// The candidate of `region` (found at flatness `level`) from its walk's pixel.
-pub fn candidate(region: &Region, pixel: PixelScore, level: u8) -> Candidate {
-    Candidate { pixel, region: region.label, area: region.area, level }
+pub fn candidate(region: &Region, pixel: PixelScore, level: u8) -> RegionCandidate {
+    RegionCandidate { pixel, region: region.label, area: region.area, level }
 }

@@ -104,12 +104,13 @@ pub struct TwoFingerDetection {
     /// Number of grasp candidates before merging.
     pub candidates_before_merge: usize,
     /// The region and resolution actually processed (`None` when there was no object pixel).
-    pub working: Option<WorkingInfo>,
+    pub working: Option<WorkingFrame>,
 }
 
-/// The processed region and its resolution.
+/// The working frame: the processed region and its resolution (the suction estimator's is
+/// [`crate::suction::WorkingFrame`], the same idea for its block-averaged image).
 #[derive(Clone, Copy, Debug, PartialEq, Serialize)]
-pub struct WorkingInfo {
+pub struct WorkingFrame {
     /// ROI in original pixels, `[u0, v0, u1, v1]` (inclusive-exclusive).
     pub roi: [usize; 4],
     /// Pooling factor: original pixels per working sample along each axis (real, >= 1).
@@ -344,7 +345,7 @@ pub fn detect(
         support,
         per_angle,
         candidates_before_merge: raw.len(),
-        working: Some(WorkingInfo {
+        working: Some(WorkingFrame {
             roi: [roi.0, roi.1, roi.2, roi.3],
             scale,
             metres_per_sample: frame.median / wfocal,
