@@ -98,6 +98,9 @@ impl SynthRequest<'_> {
     /// The options that write this dataset into `out`, with the `grasptune synth` command that
     /// does the same recorded in `dataset.toml`. Part and cell files are read (and checked) here.
     pub fn options(&self, out: &Path) -> Result<SynthOptions> {
+        if self.part.is_some() == self.object.is_some() {
+            return Err(Error::OneOf { names: vec!["synth.object".into(), "synth.part".into()] });
+        }
         let part = self.part.map(Part::load).transpose()?.map(Arc::new);
         let (objects, flag) = match (&part, self.object) {
             (Some(p), None) => (
@@ -105,9 +108,7 @@ impl SynthRequest<'_> {
                 format!("--part {}", self.part.expect("given").display()),
             ),
             (None, Some(kind)) => (self.objects.unwrap_or_else(|| default_pile_size(kind)), format!("--object {kind}")),
-            (Some(_), Some(_)) | (None, None) => {
-                return Err(Error::OneOf { names: vec!["synth.object".into(), "synth.part".into()] })
-            }
+            _ => unreachable!("exactly one of object and part, checked above"),
         };
         let mut opts = SynthOptions::new(self.object.unwrap_or(ObjectKind::Nugget), self.scenes, objects, self.seed);
         let mut command = String::from("grasptune synth");
