@@ -120,7 +120,7 @@ impl SynthRequest<'_> {
             command += &format!(" --cell {}", path.display());
         }
         if let Some(p) = &part {
-            opts.copies.push(("part.toml".into(), p.text.clone().into_bytes()));
+            opts.copies.push(("part.toml".into(), p.copy_text.clone().into_bytes()));
             opts.copies.push(p.mesh_file.clone());
             opts.fixed_pile_size = self.objects.is_some();
         }

@@ -71,6 +71,38 @@ fn default_max_hulls() -> u32 {
     32
 }
 
+/// Where a dataset copies the mesh that the part file `text` names as `mesh` (found at
+/// `mesh_path`), and the text of the part file's copy. A path that stays below the part file's
+/// folder (`nut.stl`, `meshes/nut.stl`) is kept, so the copy is the user's file byte for byte;
+/// one that leaves it (`../meshes/nut.stl`, `/abs/nut.stl`) would point elsewhere from the
+/// dataset, so the mesh goes beside the copy and the copy's `mesh` key names it (the copy is
+/// then re-serialised and loses the file's comments).
+fn dataset_copy(text: &str, mesh: &Path, mesh_path: &Path) -> std::result::Result<(String, String), String> {
+    use std::path::Component;
+    let parts: Option<Vec<String>> = mesh
+        .components()
+        .map(|c| match c {
+            Component::Normal(n) => Some(n.to_string_lossy().into_owned()),
+            Component::CurDir => Some(String::new()),
+            _ => None,
+        })
+        .collect();
+    if let Some(parts) = parts {
+        let name: Vec<String> = parts.into_iter().filter(|p| !p.is_empty()).collect();
+        if !name.is_empty() {
+            return Ok((name.join("/"), text.to_string()));
+        }
+    }
+    let name = mesh_path
+        .file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .ok_or_else(|| format!("mesh `{}`: not a file path", mesh.display()))?;
+    let mut table: toml::Table = toml::from_str(text).map_err(|e| e.message().replace('\n', " "))?;
+    table.insert("mesh".into(), toml::Value::String(name.clone()));
+    let copy = toml::to_string(&table).map_err(|e| e.to_string())?;
+    Ok((name, copy))
+}
+
 /// A loaded part: its mesh in metres about its centre of mass, its convex decomposition and its
 /// physical properties.
 #[derive(Clone, Debug, PartialEq)]
@@ -79,9 +111,13 @@ pub struct Part {
     pub name: String,
     /// The part file.
     pub path: PathBuf,
-    /// The part file's text (copied into datasets).
+    /// The part file's text as the user wrote it.
     pub text: String,
-    /// The mesh file's name and bytes (copied into datasets beside the part file).
+    /// The part file as a dataset copies it (`part.toml`): [`Part::text`] where its `mesh` path
+    /// reads the same from the dataset folder, else with `mesh` naming the copy beside it.
+    pub copy_text: String,
+    /// Where a dataset puts its copy of the mesh (relative to the dataset folder, `/`-separated),
+    /// and the mesh file's bytes.
     pub mesh_file: (String, Vec<u8>),
     /// Vertices (m, body frame: the centre of mass at the origin).
     pub vertices: Vec<[f32; 3]>,
@@ -179,12 +215,13 @@ impl Part {
         if hulls.is_empty() {
             return Err(Error::format(&mesh_path, "the convex decomposition found no solid piece"));
         }
-        let mesh_name = mesh_path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
         let mesh_bytes = std::fs::read(&mesh_path).map_err(|e| Error::io(&mesh_path, e))?;
+        let (mesh_name, copy_text) = dataset_copy(&text, &file.mesh, &mesh_path).map_err(bad)?;
         Ok(Part {
             name: file.name,
             path: path.to_path_buf(),
             text,
+            copy_text,
             mesh_file: (mesh_name, mesh_bytes),
             vertices,
             triangles: mesh.triangles,
@@ -255,4 +292,38 @@ pub fn mesh_mass_properties(vertices: &[[f32; 3]], triangles: &[[u32; 3]], mass:
     let mut mp = MassProperties::from_trimesh(1.0, &pts, triangles);
     mp.set_mass(mass, true);
     mp
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const TEXT: &str = "# my part\nname = \"nut\"\nmesh = \"MESH\"\nmass = 0.03\n";
+
+    fn copy(mesh: &str) -> (String, String) {
+        let text = TEXT.replace("MESH", mesh);
+        dataset_copy(&text, Path::new(mesh), &Path::new("/parts").join(mesh)).unwrap()
+    }
+
+    #[test]
+    fn a_mesh_below_the_part_file_keeps_its_path_and_the_copy_is_the_file() {
+        for (mesh, name) in [("nut.stl", "nut.stl"), ("meshes/nut.stl", "meshes/nut.stl"), ("./m/nut.stl", "m/nut.stl")]
+        {
+            let (got, text) = copy(mesh);
+            assert_eq!(got, name);
+            assert_eq!(text, TEXT.replace("MESH", mesh), "{mesh}: the copy is the user's file");
+        }
+    }
+
+    #[test]
+    fn a_mesh_outside_the_part_folder_goes_beside_the_copy_which_names_it() {
+        for mesh in ["../meshes/nut.stl", "/abs/meshes/nut.stl"] {
+            let (name, text) = copy(mesh);
+            assert_eq!(name, "nut.stl");
+            let table: toml::Table = toml::from_str(&text).unwrap();
+            assert_eq!(table["mesh"].as_str(), Some("nut.stl"), "{mesh}");
+            assert_eq!(table["name"].as_str(), Some("nut"));
+            assert_eq!(table["mass"].as_float(), Some(0.03));
+        }
+    }
 }

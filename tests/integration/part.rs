@@ -233,6 +233,43 @@ fn synth_of_a_part_is_reproducible_and_carries_its_part_and_cell() {
 }
 
 #[test]
+fn a_dataset_of_a_part_whose_mesh_is_in_another_folder_stands_alone() {
+    // The part file names its mesh in a subfolder, or outside its own folder: the dataset's copy of
+    // the part file must still find the copy of the mesh, once the originals are gone.
+    let dir = tempfile::tempdir().unwrap();
+    let ring = std::fs::read_to_string(parts_dir().join("ring.toml")).unwrap();
+    let mesh = std::fs::read(parts_dir().join("ring.obj")).unwrap();
+    for (case, mesh_key) in [("sub", "meshes/ring.obj"), ("outside", "../shared_meshes/ring.obj")] {
+        let part_dir = dir.path().join(case).join("part");
+        let mesh_path = part_dir.join(mesh_key);
+        std::fs::create_dir_all(mesh_path.parent().unwrap()).unwrap();
+        std::fs::write(&mesh_path, &mesh).unwrap();
+        let text = ring.replace("mesh = \"ring.obj\"", &format!("mesh = \"{mesh_key}\""));
+        assert_ne!(text, ring, "ring.toml names its mesh as `mesh = \"ring.obj\"`");
+        std::fs::write(part_dir.join("ring.toml"), text).unwrap();
+        let out = dir.path().join(case).join("data");
+        let args = ["synth", "--part", "PART", "--scenes", "1", "--objects", "2", "--seed", "1", "--out", "OUT"];
+        let part = part_dir.join("ring.toml");
+        let args: Vec<&str> = args
+            .iter()
+            .map(|a| match *a {
+                "PART" => part.to_str().unwrap(),
+                "OUT" => out.to_str().unwrap(),
+                a => a,
+            })
+            .collect();
+        let o = run(&args);
+        assert!(o.status.success(), "{case}: {}", String::from_utf8_lossy(&o.stderr));
+        std::fs::remove_dir_all(dir.path().join(case).join("part")).unwrap();
+        if case == "outside" {
+            std::fs::remove_dir_all(dir.path().join(case).join("shared_meshes")).unwrap();
+        }
+        let o = run(&["eval", "--dataset", out.to_str().unwrap(), "--no-clearing"]);
+        assert!(o.status.success(), "{case}: {}", String::from_utf8_lossy(&o.stderr));
+    }
+}
+
+#[test]
 fn bad_part_files_and_meshes_are_refused_in_one_line_naming_the_file() {
     let dir = tempfile::tempdir().unwrap();
     let d = dir.path();

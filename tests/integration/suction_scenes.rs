@@ -714,3 +714,76 @@ fn a_suction_grasp_within_the_separation_of_a_better_one_is_dropped_and_zero_kee
     assert_eq!(above.grasps[0].position, all.grasps[0].position);
     assert_eq!(above.grasps[0].rank, 1);
 }
+
+/// `depth` as a real sensor of the issue's figures gives it: Gaussian noise of `sigma` (m) on every
+/// reading, a share `dropout` of readings lost at random, then quantised to whole millimetres (a
+/// 16-bit mm PNG).
+fn real_sensor(depth: &DepthMap, sigma: f32, dropout: f64, seed: u64) -> DepthMap {
+    use rand::{Rng, SeedableRng};
+    use rand_distr::{Distribution, Normal};
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+    let noise = Normal::new(0.0f32, sigma).unwrap();
+    let data = depth
+        .data()
+        .iter()
+        .map(|&z| {
+            let lost = rng.random_bool(dropout);
+            let z = z + noise.sample(&mut rng);
+            if lost || z.is_nan() {
+                f32::NAN
+            } else {
+                (z * 1000.0).round() / 1000.0
+            }
+        })
+        .collect();
+    DepthMap::new(depth.width(), depth.height(), data).unwrap()
+}
+
+#[test]
+#[ignore = "issue 23 item 3, not done yet: on 2026-12-22 (seed 0, objects given) 199 of the top's 1577 \
+            inner pixels are in any flat region, the largest holds 74; `cargo test --test integration -- --ignored a_40`"]
+fn a_40_by_100_mm_box_top_under_1_mm_noise_and_5_percent_dropouts_is_one_flat_region() {
+    // Issue 23 item 3: a box top at 0.8 m from the camera, seen through 1 mm RMS noise (a D435
+    // has about 2.4 mm at that range), 5 % dropouts and mm quantisation. With the defaults its top
+    // must be one flat region (not shrunk to a third by the noise) and carry a grasp, with the
+    // objects given and with no workspace at all (where the floor is one large flat region too).
+    let k = intrinsics();
+    let height = 0.05;
+    let camera = Camera::looking_down(k, 0.8 + height);
+    let scene = Scene::new().with_floor().with_box_on_floor(1, [0.0, 0.0], [0.04, 0.10, height], 0.0);
+    let r = render(&scene, &camera);
+    let params = SuctionParams::default();
+    for seed in 0..4 {
+        let depth = real_sensor(&r.depth, 0.001, 0.05, seed);
+        let floor = 0.8 + height;
+        let data = depth.data().iter().map(|&z| !z.is_nan() && z < floor - 0.01).collect();
+        let objects = Mask::new(depth.width(), depth.height(), data).unwrap();
+        for (what, workspace) in [("objects given", Some(&objects)), ("no workspace", None)] {
+            let det = detect(&depth, &k, workspace, &params).unwrap();
+            // The top's pixels with a reading, 3 px in from its edges (the edges are steps).
+            let mut counts = std::collections::BTreeMap::<u32, usize>::new();
+            let mut top = 0;
+            for v in 3..depth.height() - 3 {
+                for u in 3..depth.width() - 3 {
+                    let i = v * depth.width() + u;
+                    let inner = [(-3, 0), (3, 0), (0, -3), (0, 3)].iter().all(|&(du, dv)| {
+                        let (uu, vv) = (u.wrapping_add_signed(du), v.wrapping_add_signed(dv));
+                        r.instance[vv * depth.width() + uu] == 1
+                    });
+                    if inner && !depth.data()[i].is_nan() {
+                        top += 1;
+                        *counts.entry(det.regions[i]).or_default() += 1;
+                    }
+                }
+            }
+            let (label, most) = counts.iter().max_by_key(|(_, n)| **n).map(|(l, n)| (*l, *n)).unwrap();
+            assert!(label != 0, "seed {seed}, {what}: most of the top is in no region: {counts:?}");
+            assert!(
+                most as f64 >= 0.9 * top as f64,
+                "seed {seed}, {what}: one region holds {most} of the top's {top} pixels: {counts:?}"
+            );
+            let on_top = det.grasps.iter().any(|g| r.instance[pixel_index(g, 640)] == 1 && g.region == label);
+            assert!(on_top, "seed {seed}, {what}: no grasp on the box top: {:?}", det.grasps);
+        }
+    }
+}
