@@ -325,6 +325,7 @@ pub(crate) fn tune<'py>(
             base_config: None,
             clearing_piles: CLEARING_PILES,
             storage: None,
+            cell: cell.clone(),
         };
         let progress = cb.tune_progress();
         summaries.push(cb.finish(py.detach(|| run_tune(&opts, progress)).map_err(lib_err))?);

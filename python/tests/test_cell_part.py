@@ -80,6 +80,18 @@ def test_tune_takes_one_part_or_several(tmp_path):
         assert [r["object"] for r in csv.DictReader(f)] == ["ring", "hex_nut_m16"]
 
 
+def test_a_config_tuned_in_a_cell_names_the_cell_in_its_provenance(tmp_path):
+    import tomllib
+
+    kw = dict(trials=2, n_scenes=6, objects=2, jobs=1, racing=False)
+    grasptune.tune(part=RING, cell=PAPER, out=tmp_path / "cell", **kw)
+    with open(tmp_path / "cell" / "config.toml", "rb") as f:
+        assert tomllib.load(f)["provenance"]["cell"] == str(PAPER)
+    grasptune.tune(part=RING, out=tmp_path / "built-in", **kw)
+    with open(tmp_path / "built-in" / "config.toml", "rb") as f:
+        assert "cell" not in tomllib.load(f)["provenance"]
+
+
 def test_bad_cell_and_part_arguments_are_clear_errors(tmp_path):
     with pytest.raises(grasptune.GrasptuneError, match="nope.toml"):
         grasptune.Evaluator(part=tmp_path / "nope.toml")

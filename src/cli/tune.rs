@@ -140,6 +140,7 @@ pub fn run(args: TuneArgs) -> Result<()> {
             base_config: args.config.clone(),
             clearing_piles: args.clearing_piles,
             storage: args.storage.shared(all.then_some(name.as_str()))?,
+            cell: args.source.cell.clone(),
         };
         let pb: Arc<Mutex<Option<ProgressBar>>> = Arc::new(Mutex::new(None));
         let label = name.clone();

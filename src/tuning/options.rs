@@ -55,6 +55,10 @@ pub struct TuneOptions {
     pub clearing_piles: usize,
     /// A study shared with other workers (`--storage`, `--study`) instead of the local journal.
     pub storage: Option<SharedStudy>,
+    /// The cell file that [`TuneOptions::eval`] was read from (`--cell`; `None` = the built-in
+    /// cell, or a dataset's own). Only recorded: a config tuned for one camera, bin and sensor says
+    /// which, so that nobody ships it to another cell unknowingly.
+    pub cell: Option<PathBuf>,
 }
 
 /// The default of [`TuneOptions::clearing_piles`]: most piles a clearing episode is run on, for the

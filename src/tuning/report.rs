@@ -142,6 +142,10 @@ pub struct Provenance {
     /// The `--config` every trial was based on, when one was given.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub base_config: Option<String>,
+    /// The cell file the scenes were made and judged in (`--cell`); absent = the built-in cell
+    /// (`cells/paper.toml`) or, for a dataset, the cell it records.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub cell: Option<String>,
     /// As in summary.csv: trials that beat the default on the selection scenes.
     pub screened: i64,
     /// As in summary.csv: selection piles the exported trial (default exported: the best screened
@@ -195,6 +199,7 @@ impl Provenance {
             confirmation_observations: CONFIRMATION_OBSERVATIONS as i64,
             clearing_piles: opts.clearing_piles as i64,
             base_config: opts.base_config.as_ref().map(|p| p.display().to_string()),
+            cell: opts.cell.as_ref().map(|p| p.display().to_string()),
             screened: s.screened as i64,
             confirm_piles_better: s.confirm_piles_better as i64,
             confirm_piles_worse: s.confirm_piles_worse as i64,

@@ -61,6 +61,8 @@ fn tune_writes_config_reports_and_plots_and_the_same_seed_gives_the_same_trials(
     // The exported config plans for the cup of the hinge cell (not the generic 20 mm one).
     let exported = Config::load(&a.join("config.toml")).unwrap();
     assert_eq!(exported.suction.hand.cup_radius, grasptune::sim::ObjectKind::Hinge.suction_cup_radius());
+    // Tuned in the built-in cell: no `cell` key (the shipped configs have none either).
+    assert!(exported.provenance.as_ref().unwrap().get("cell").is_none(), "{config}");
     let trials = trials_without_seconds(&a.join("trials.csv"));
     assert_eq!(trials.len(), 7, "header + 6 trials");
     assert_trial_0_is_the_default(&trials, &read(&a.join("summary.csv")));
@@ -71,6 +73,22 @@ fn tune_writes_config_reports_and_plots_and_the_same_seed_gives_the_same_trials(
     let again = tune(&a, &[]);
     assert!(!again.status.success());
     assert!(String::from_utf8_lossy(&again.stderr).contains("--resume"));
+}
+
+#[test]
+fn a_config_tuned_in_a_cell_file_names_the_cell() {
+    // Issue 22: a config is tuned for a camera, a bin and a sensor; its provenance must say which.
+    let dir = tempfile::tempdir().unwrap();
+    let cell = Path::new(env!("CARGO_MANIFEST_DIR")).join("cells/paper.toml");
+    let provenance = |out: &Path| {
+        let config = Config::load(&out.join("config.toml")).unwrap();
+        config.provenance.expect("a tuned config carries its provenance")
+    };
+    let in_cell = dir.path().join("cell");
+    let out = tune(&in_cell, &["--cell", cell.to_str().unwrap()]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert_eq!(provenance(&in_cell)["cell"].as_str(), Some(cell.to_str().unwrap()));
+    // Without --cell (the built-in cell) no key is written: see the test above.
 }
 
 /// Warm start: trial 0 is the default config, scored on all tuning scenes (the default's
