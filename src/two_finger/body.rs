@@ -95,19 +95,8 @@ pub(crate) fn body_blocker(
     let underside = position[2] - body.finger_length;
     let flange_underside = underside - body.body_height;
     // The closing line in the camera frame, as the judge turns the image angle into it.
-    let (dx, dy) = {
-        let (x, y) = (angle.cos() / k.fx, angle.sin() / k.fy);
-        let n = x.hypot(y);
-        (x / n, y / n)
-    };
-    let (u_c, v_c) = (position[0] * k.fx / position[2] + k.cx, position[1] * k.fy / position[2] + k.cy);
-    let (i_c, j_c) = grid.from_original(u_c, v_c);
-    let focal = k.fx.max(k.fy);
-    let window = (body.reach * focal / (nearest as f64).max(1e-3) / grid.scale).ceil() + 1.0;
-    let i0 = (i_c - window).floor().max(0.0) as usize;
-    let j0 = (j_c - window).floor().max(0.0) as usize;
-    let i1 = ((i_c + window).ceil().max(0.0) as usize).min(grid.width);
-    let j1 = ((j_c + window).ceil().max(0.0) as usize).min(grid.height);
+    let [dx, dy, _] = crate::grasp::image_direction(angle, k.fx, k.fy);
+    let (i0, i1, j0, j1) = window_around(grid, k, position, body.reach, nearest);
     let r2 = body.flange_radius * body.flange_radius;
     for j in j0..j1 {
         let row = &grid.depth[j * grid.width..(j + 1) * grid.width];
@@ -130,6 +119,27 @@ pub(crate) fn body_blocker(
         }
     }
     None
+}
+
+/// The grid cells (`i0..i1`, `j0..j1`) that can hold a reading within `reach` (m, sideways) of the
+/// grasp at `position` (camera frame): the reach is drawn in pixels at the grid's nearest reading
+/// `nearest`, where it is largest, plus one cell.
+fn window_around(
+    grid: &WorkingGrid,
+    k: &Intrinsics,
+    position: [f64; 3],
+    reach: f64,
+    nearest: f32,
+) -> (usize, usize, usize, usize) {
+    let (u_c, v_c) = (position[0] * k.fx / position[2] + k.cx, position[1] * k.fy / position[2] + k.cy);
+    let (i_c, j_c) = grid.from_original(u_c, v_c);
+    let focal = k.fx.max(k.fy);
+    let window = (reach * focal / (nearest as f64).max(1e-3) / grid.scale).ceil() + 1.0;
+    let i0 = (i_c - window).floor().max(0.0) as usize;
+    let j0 = (j_c - window).floor().max(0.0) as usize;
+    let i1 = ((i_c + window).ceil().max(0.0) as usize).min(grid.width);
+    let j1 = ((j_c + window).ceil().max(0.0) as usize).min(grid.height);
+    (i0, i1, j0, j1)
 }
 
 /// One part of the hand in the hand frame (closing `d`, across `e`, approach `a`, origin at the
@@ -267,16 +277,8 @@ impl TiltedHand {
         }
         // The swept hand drifts sideways by tan(tilt) per metre of height: readings up to the
         // nearest one's height above the tips can meet it.
-        let p = self.position;
-        let drift = (p[2] - nearest as f64).max(0.0) * self.sin.abs() / self.cos;
-        let (u_c, v_c) = (p[0] * k.fx / p[2] + k.cx, p[1] * k.fy / p[2] + k.cy);
-        let (i_c, j_c) = grid.from_original(u_c, v_c);
-        let focal = k.fx.max(k.fy);
-        let window = ((self.reach + drift) * focal / (nearest as f64).max(1e-3) / grid.scale).ceil() + 1.0;
-        let i0 = (i_c - window).floor().max(0.0) as usize;
-        let j0 = (j_c - window).floor().max(0.0) as usize;
-        let i1 = ((i_c + window).ceil().max(0.0) as usize).min(grid.width);
-        let j1 = ((j_c + window).ceil().max(0.0) as usize).min(grid.height);
+        let drift = (self.position[2] - nearest as f64).max(0.0) * self.sin.abs() / self.cos;
+        let (i0, i1, j0, j1) = window_around(grid, k, self.position, self.reach + drift, nearest);
         (j0..j1).flat_map(|j| (i0..i1).map(move |i| j * grid.width + i)).find(|&i| self.meets(grid, k, i))
     }
 }

@@ -277,6 +277,11 @@ pub fn detect(
     for (k, count) in kept {
         let i = order[k];
         let (g, (score, parts)) = (&raw[i], scored[i]);
+        // Distinct fallbacks: a better grasp already kept this close closes on the same spot. Checked
+        // before the hand's fit, the costly part, which it does not depend on.
+        if crate::separation::too_close(&grasps, |k: &TwoFingerGrasp| k.position, g.position, params.min_separation) {
+            continue;
+        }
         // The whole hand must fit, not only the fingers: a body landing on a taller neighbour or a
         // bin wall refuses the grasp (the merged-away candidates are not revisited: a neighbour
         // that blocks the best of a cluster blocks its near copies too).
@@ -326,11 +331,6 @@ pub fn detect(
         // a position or a width to infinity (examples/fuzz_inputs found such intrinsics files): such
         // a grasp is dropped, never returned.
         if !all_finite(&grasp) {
-            continue;
-        }
-        // Distinct fallbacks: a better grasp already kept this close closes on the same spot.
-        if crate::separation::too_close(&grasps, |k: &TwoFingerGrasp| k.position, grasp.position, params.min_separation)
-        {
             continue;
         }
         grasps.push(grasp);
