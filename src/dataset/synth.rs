@@ -98,17 +98,16 @@ impl SynthRequest<'_> {
     /// The options that write this dataset into `out`, with the `grasptune synth` command that
     /// does the same recorded in `dataset.toml`. Part and cell files are read (and checked) here.
     pub fn options(&self, out: &Path) -> Result<SynthOptions> {
-        if self.part.is_some() == self.object.is_some() {
-            return Err(Error::OneOf { names: vec!["synth.object".into(), "synth.part".into()] });
-        }
-        let part = self.part.map(Part::load).transpose()?.map(Arc::new);
-        let (objects, flag) = match (&part, self.object) {
-            (Some(p), None) => (
-                self.objects.unwrap_or(p.objects_per_pile[1]),
-                format!("--part {}", self.part.expect("given").display()),
-            ),
-            (None, Some(kind)) => (self.objects.unwrap_or_else(|| default_pile_size(kind)), format!("--object {kind}")),
-            _ => unreachable!("exactly one of object and part, checked above"),
+        // Exactly one of object and part, checked before the part file is read.
+        let (part, objects, flag) = match (self.part, self.object) {
+            (Some(path), None) => {
+                let p = Arc::new(Part::load(path)?);
+                (Some(p.clone()), self.objects.unwrap_or(p.objects_per_pile[1]), format!("--part {}", path.display()))
+            }
+            (None, Some(kind)) => {
+                (None, self.objects.unwrap_or_else(|| default_pile_size(kind)), format!("--object {kind}"))
+            }
+            _ => return Err(Error::OneOf { names: vec!["synth.object".into(), "synth.part".into()] }),
         };
         let mut opts = SynthOptions::new(self.object.unwrap_or(ObjectKind::Nugget), self.scenes, objects, self.seed);
         let mut command = String::from("grasptune synth");
