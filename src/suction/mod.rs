@@ -10,7 +10,8 @@
 //!    (`strict_variance_threshold`) and at the regular one; the strict level's candidates rank
 //!    first, and the regular level's follow where their regions hold none of the strict level's
 //!    candidates (a seam across a face, such as a hinge opened almost flat, can stay flat at the
-//!    regular level, and the centroid grade would put the cup on it);
+//!    regular level, and the centroid grade would put the cup on it). The regular threshold and the
+//!    seal tolerance are floored at what the frame's own depth noise gives a plane ([`noise`]);
 //! 3. [`watershed`] + [`segment`]: connected flat areas, split at necks by a distance-transform marker
 //!    watershed (small enclosed dropout holes filled first, so a hole does not split a face), areas
 //!    smaller than the cup dropped;
@@ -26,6 +27,7 @@ pub mod bands;
 pub mod flatness;
 pub mod integral;
 pub mod interference;
+mod noise;
 pub mod normals;
 pub mod params;
 pub mod rank;
@@ -72,6 +74,12 @@ pub struct SuctionDetection {
     pub region_count: usize,
     /// Debug: poses refused by the interference check over all regions.
     pub refused_poses: usize,
+    /// Debug: the depth noise measured in the working image (m, standard deviation per working
+    /// pixel; None when too few object pixels); see [`SuctionParams::noise_floor_share`].
+    pub depth_noise: Option<f64>,
+    /// Debug: the normal variance that noise alone gives a plane here (0 = off or no estimate): no
+    /// level's threshold is below it.
+    pub variance_floor: f64,
     /// Debug: wall time of each stage of this call.
     pub timings: StageTimings,
 }
@@ -141,6 +149,8 @@ impl SuctionDetection {
             variance: Vec::new(),
             region_count: 0,
             refused_poses: 0,
+            depth_noise: None,
+            variance_floor: 0.0,
             timings: StageTimings::default(),
         }
     }
@@ -223,16 +233,35 @@ pub fn detect(
     out.timings.normals = lap();
     let variance = flatness::normal_variance_in(&cloud, &normals, variance_window, objects_rect);
     out.timings.flatness = lap();
+    // The regular level's threshold and the seal tolerance lie no lower than what the frame's own
+    // noise gives a plane (noise.rs).
+    out.depth_noise = noise::depth_noise(&cloud, objects_rect);
+    let (normal_half, variance_half) = (normal_window.half_at(z_ref as f32), variance_window.half_at(z_ref as f32));
+    out.variance_floor = out.depth_noise.map_or(0.0, |sigma| {
+        noise::variance_floor(sigma, z_ref / focal, normal_half, variance_half, params.noise_floor_share)
+    });
+    let seal_tolerance = params
+        .seal_tolerance
+        .max(out.depth_noise.map_or(0.0, |sigma| noise::seal_floor(sigma, params.noise_floor_share)));
+    let regular = params.variance_threshold.max(out.variance_floor);
+    // The strict level is not floored. At its default it sits below the simulated sensor's floor
+    // already (0.002 against about 0.0043 there): a preference that ranks the cores of the
+    // flattest faces first, which splits a hinge at its seam and keeps cups off plastic grooves
+    // because noise breaks those first. Floored too, it cost 9 % of the plastic parts removed (and
+    // gave 24 % more hinges) on the development piles (docs/measurements.md, 2026-12-22, "noise
+    // floor"). Where noise hides every face from it, nothing seals there and the regular level
+    // runs alone.
+    let strict = params.strict_variance_threshold;
     // The strict level first; the regular level's regions follow where they hold none of the strict
     // level's candidates (in a noisy frame little is flat at the strict level, and a robot that
     // misses its first pick wants the rest of the bin's faces as fallbacks).
-    let strict = params.strict_variance_threshold;
-    let surface = Surface { cloud: &cloud, normals: &normals, variance: &variance, objects_rect, z_ref };
+    let surface =
+        Surface { cloud: &cloud, normals: &normals, variance: &variance, objects_rect, z_ref, seal_tolerance };
     // The two levels share only read-only inputs: they run side by side (the watershed within a
     // level is sequential, so this is what overlaps the segmentation of the two).
     let (strict_level, regular_level) = rayon::join(
-        || (strict > 0.0 && strict < params.variance_threshold).then(|| flat_level(&surface, strict, 0, params)),
-        || flat_level(&surface, params.variance_threshold, 1, params),
+        || (strict > 0.0 && strict < regular).then(|| flat_level(&surface, strict, 0, params)),
+        || flat_level(&surface, regular, 1, params),
     );
     let level = match strict_level {
         Some(strict) => strict.followed_by(regular_level),
@@ -324,12 +353,14 @@ struct Surface<'a> {
     objects_rect: working::Rect,
     /// The objects' median depth (m).
     z_ref: f64,
+    /// The seal tolerance in force: the config's, or the frame's noise floor where that is larger.
+    seal_tolerance: f64,
 }
 
 /// Flat mask at normal variance `threshold`, watershed regions, grades and the interference walk
 /// (candidates tagged with flatness `level`).
 fn flat_level(surface: &Surface, threshold: f64, level: u8, params: &SuctionParams) -> FlatLevel {
-    let Surface { cloud, normals, variance, objects_rect, z_ref } = *surface;
+    let Surface { cloud, normals, variance, objects_rect, z_ref, seal_tolerance } = *surface;
     let start = Instant::now();
     let focal = cloud.focal();
     let flat = flatness::flat_mask(cloud, variance, threshold);
@@ -360,7 +391,7 @@ fn flat_level(surface: &Surface, threshold: f64, level: u8, params: &SuctionPara
     let min_area = 4.0 * params.working_resolution * params.working_resolution;
     let regions = segment::regions(cloud, normals, &mut labels, count, min_area);
     let segmented = Instant::now();
-    let hand = ToolEnvelope::of(params);
+    let hand = ToolEnvelope { seal_tolerance, ..ToolEnvelope::of(params) };
     let max_angle = params.max_approach_angle_deg.to_radians();
     let top_z = score::pile_top(cloud, &regions).unwrap_or(0.0);
     let walks: Vec<(usize, Option<rank::RegionCandidate>)> = regions

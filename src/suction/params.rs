@@ -137,6 +137,14 @@ pub struct SuctionParams {
     /// the better is kept, so a cell's fallback after a failed pick lies elsewhere. Default 0.010,
     /// one radius of the default cup; 0 = keep every region's grasp. Not tuned.
     pub min_separation: f64,
+    /// The noise floor of the flatness threshold and the seal tolerance: `variance_threshold` is
+    /// raised, where it is lower, to the normal variance that all but this share of a
+    /// plane's pixels stay under at the depth noise measured in the frame itself, and
+    /// `seal_tolerance` to the distance from a plane that all but this share of its points stay
+    /// within (a threshold below what noise alone gives cannot tell a flat face from a noisy one).
+    /// `strict_variance_threshold` keeps its value (see `suction::detect`). Default 0.05; 0 = the
+    /// paper's fixed thresholds. Not tuned: it follows the sensor, not the objects.
+    pub noise_floor_share: f64,
 }
 
 impl Default for SuctionParams {
@@ -168,6 +176,7 @@ impl Default for SuctionParams {
             tie_break: TieBreak::CentroidDistance,
             max_trials: 200,
             min_separation: 0.010,
+            noise_floor_share: 0.05,
         }
     }
 }
@@ -251,6 +260,7 @@ float_fields!(
     region_area_c,
     min_separation,
     max_approach_angle_deg,
+    noise_floor_share,
 );
 
 fn unknown(name: &str) -> Error {
@@ -315,7 +325,7 @@ impl Tunable for SuctionParams {
     fn validate(&self) -> Result<()> {
         let t = Self::TABLE;
         self.hand.validate(t)?;
-        let ranges: [(&str, f64, f64, f64); 23] = [
+        let ranges: [(&str, f64, f64, f64); 24] = [
             ("working_resolution", self.working_resolution, 0.0, 0.02),
             ("normal_window", self.normal_window, 1e-4, 0.2),
             ("variance_window", self.variance_window, 1e-4, 0.2),
@@ -339,6 +349,7 @@ impl Tunable for SuctionParams {
             ("region_area_c", self.region_area_c, 0.0, 1.0),
             ("max_approach_angle_deg", self.max_approach_angle_deg, 0.0, 89.0),
             ("min_separation", self.min_separation, 0.0, 1.0),
+            ("noise_floor_share", self.noise_floor_share, 0.0, 0.5),
         ];
         for (name, value, low, high) in ranges {
             check_range(t, name, value, low, high)?;
