@@ -10,7 +10,10 @@
 //! - `bracket.ply` (ASCII PLY, m): an L bracket of 3 mm sheet, 40 x 30 mm legs, 25 mm wide;
 //! - `quirky_block.stl` (ASCII STL, mm): a 30 x 20 x 10 mm block whose facet normals all point
 //!   inward, against the (correct, counter-clockwise) winding: exporters that write normals
-//!   carelessly do this, and grasptune goes by the winding.
+//!   carelessly do this, and grasptune goes by the winding;
+//! - `spur_gear_m2_z24.stl` (binary STL, mm): a spur gear of module 2 with 24 teeth (52 mm over
+//!   the tips, 43 mm at the root), 10 mm face width, a 14 mm bore, trapezoid teeth: every tooth
+//!   gap is a concavity, so V-HACD uses all of its 32 hulls (the simulator's costliest example).
 //!
 //! Each mesh is checked closed with grasptune's own loader before it is written.
 
@@ -89,6 +92,19 @@ fn hexagon(across_flats: f64, split: usize) -> Vec<[f64; 2]> {
     pts
 }
 
+/// A spur gear's outline: `teeth` trapezoid teeth between `root` and `tip` radius, counter-clockwise,
+/// four points per tooth (up the flank, the tip land, down the flank, then the root land to the next).
+fn gear(teeth: usize, root: f64, tip: f64) -> Vec<[f64; 2]> {
+    let pitch = std::f64::consts::TAU / teeth as f64;
+    // Fractions of the pitch angle: the flank starts at 0, the tip land spans 0.17-0.43, the flank
+    // ends at 0.6 (a tooth about half the pitch thick at mid-height), the root land fills the rest.
+    let profile = [(0.0, root), (0.17, tip), (0.43, tip), (0.6, root)];
+    (0..teeth)
+        .flat_map(|k| profile.map(move |(f, r)| ((k as f64 + f) * pitch, r)))
+        .map(|(a, r)| [r * a.cos(), r * a.sin()])
+        .collect()
+}
+
 fn write_stl_binary(path: &Path, m: &Mesh) {
     let tris: Vec<stl_io::Triangle> = m
         .triangles
@@ -165,7 +181,12 @@ fn main() {
     }
     stl.push_str("endsolid quirky_block\n");
     std::fs::write(dir.join("quirky_block.stl"), stl).unwrap();
-    for name in ["hex_nut_m16.stl", "ring.obj", "bracket.ply", "quirky_block.stl"] {
+
+    let outline = gear(24, 21.5, 26.0);
+    let gear = prism(&outline, Some(&circle(7.0, outline.len(), 0.0)), 10.0);
+    gear.check().unwrap();
+    write_stl_binary(&dir.join("spur_gear_m2_z24.stl"), &gear);
+    for name in ["hex_nut_m16.stl", "ring.obj", "bracket.ply", "quirky_block.stl", "spur_gear_m2_z24.stl"] {
         let m = Mesh::load(&dir.join(name)).unwrap();
         println!("parts/{name}: {} vertices, {} triangles", m.vertices.len(), m.triangles.len());
     }

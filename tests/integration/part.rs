@@ -171,8 +171,16 @@ fn a_mesh_box_renders_weighs_and_is_judged_like_the_primitive_box() {
 fn piles_of_every_shipped_part_come_to_rest_in_the_bin_and_repeat_bit_for_bit() {
     let bin =
         BinSpec { intrinsics: Intrinsics::new(160, 120, 142.5, 142.5, 79.5, 59.5).unwrap(), ..BinSpec::default() };
-    for name in ["hex_nut_m16", "ring", "bracket", "quirky_block"] {
-        let part = Part::load(&parts_dir().join(format!("{name}.toml"))).unwrap();
+    let mut files: Vec<_> = std::fs::read_dir(parts_dir())
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .filter(|p| p.extension().is_some_and(|x| x == "toml"))
+        .collect();
+    files.sort();
+    assert!(files.len() >= 5, "the shipped parts: {files:?}");
+    for file in files {
+        let name = file.file_stem().unwrap().to_string_lossy().into_owned();
+        let part = Part::load(&file).unwrap();
         assert!(!part.hulls.is_empty() && part.hulls.len() <= 32, "{name}: {} hulls", part.hulls.len());
         let mut pile = Pile::generate_part(&part, 6, &bin, 11).unwrap();
         assert!(pile.objects.len() >= 5, "{name}: {} of 6 stayed in the bin", pile.objects.len());
