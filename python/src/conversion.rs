@@ -26,11 +26,8 @@ pub(crate) fn lib_err(e: Error) -> PyErr {
 
 /// The one map from the library's field names to this module's keywords (`workspace.roi` ->
 /// `roi`), so that a message names what the user typed; `None` keeps the library's name (config
-/// keys such as `suction.cup_radius`, `intrinsics.fx` of an intrinsics dict).
-///
-/// `src/tuning/` still names its parameters by CLI flag (`--trials`, `--fix NAME`): those become
-/// the keyword of the same name (`--max-ms-per-frame` -> `max_ms_per_frame`, `--fix NAME` keeps
-/// its `NAME`), except `--scenes`, which is `n_scenes`.
+/// keys such as `suction.cup_radius`, `intrinsics.fx` of an intrinsics dict, and the fields no
+/// keyword sets, such as `tune.clearing_piles`).
 fn keyword(name: &str) -> Option<String> {
     let kw = match name {
         "read.depth_scale" => "depth_scale",
@@ -47,23 +44,18 @@ fn keyword(name: &str) -> Option<String> {
         "synth.scenes" => "scenes",
         "synth.objects" => "objects",
         "synth.out" => "out",
-        _ => return name.strip_prefix("--").map(flag_keyword),
+        "scene_source.scenes" => "n_scenes",
+        "scene_source.objects" => "objects",
+        "tune.trials" => "trials",
+        "tune.jobs" => "jobs",
+        "tune.sampler" => "sampler",
+        "tune.test_fraction" => "test_fraction",
+        "tune.max_ms_per_frame" => "max_ms_per_frame",
+        "tune.storage" => "storage",
+        "tune.study" => "study",
+        _ => return None,
     };
     Some(kw.to_string())
-}
-
-/// The keyword of a CLI flag `src/tuning/` names (without its `--`).
-fn flag_keyword(flag: &str) -> String {
-    let (flag, rest) = flag.split_once(' ').map_or((flag, ""), |(f, r)| (f, r));
-    let kw = match flag {
-        "scenes" => "n_scenes".to_string(),
-        other => other.replace('-', "_"),
-    };
-    if rest.is_empty() {
-        kw
-    } else {
-        format!("{kw} {rest}")
-    }
 }
 
 // ---------------------------------------------------------------------------------------------------

@@ -27,6 +27,19 @@ fn flag_of(field: &str) -> Option<&'static str> {
         "synth.scenes" => "--scenes",
         "synth.objects" => "--objects",
         "synth.out" => "--out",
+        "scene_source.scenes" => "--scenes",
+        "scene_source.objects" => "--objects",
+        "tune.trials" => "--trials",
+        "tune.jobs" => "--jobs",
+        "tune.sampler" => "--sampler",
+        "tune.test_fraction" => "--test-fraction",
+        "tune.max_ms_per_frame" => "--max-ms-per-frame",
+        "tune.clearing_piles" => "--clearing-piles",
+        "tune.storage" => "--storage",
+        "tune.study" => "--study",
+        "tune.heartbeat_secs" => "--heartbeat-interval",
+        "tune.grace_secs" => "--grace-period",
+        "tune.retry_secs" => "--storage-retry",
         _ => return None,
     })
 }
@@ -47,5 +60,13 @@ mod tests {
         assert_eq!(e.to_string(), "parameter `--roi`: is empty");
         let e = named_by_flags(Error::param("suction.cup_radius", "must be > 0"));
         assert_eq!(e.to_string(), "parameter `suction.cup_radius`: must be > 0");
+    }
+
+    #[test]
+    fn tuning_fields_become_flags() {
+        let e = named_by_flags(grasptune::tuning::study::check_trials(0).unwrap_err());
+        assert_eq!(e.to_string(), "parameter `--trials`: must be in 1..=100000, got 0");
+        let e = named_by_flags(Error::param("tune.grace_secs", "must exceed the heartbeat interval"));
+        assert_eq!(e.to_string(), "parameter `--grace-period`: must exceed the heartbeat interval");
     }
 }

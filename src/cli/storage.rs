@@ -47,7 +47,7 @@ impl StorageArgs {
         };
         s.validate()?;
         if s.url.trim().is_empty() {
-            return Err(Error::param("--storage", "an empty URL"));
+            return Err(Error::param("tune.storage", "an empty URL"));
         }
         Ok(Some(s))
     }

@@ -69,21 +69,22 @@ pub struct TuneOptions {
 /// the sign test's bar (5 piles won, none lost, p = 0.0625) with room to lose a few.
 pub const CLEARING_PILES: usize = 24;
 
-/// Checks every option of a run; the errors name the flags.
+/// Checks every option of a run; the errors name the fields (`tune.trials`), which the shells
+/// name as their users typed them.
 pub(super) fn validate(opts: &TuneOptions) -> Result<()> {
     check_trials(opts.trials)?;
     check_jobs(opts.jobs)?;
     if !(opts.test_fraction > 0.0 && opts.test_fraction < 0.8) {
-        return Err(Error::param("--test-fraction", format!("must be in (0, 0.8), got {}", opts.test_fraction)));
+        return Err(Error::param("tune.test_fraction", format!("must be in (0, 0.8), got {}", opts.test_fraction)));
     }
     if let Some(ms) = opts.max_ms_per_frame {
         if !(ms.is_finite() && ms > 0.0) {
-            return Err(Error::param("--max-ms-per-frame", format!("must be finite and > 0, got {ms}")));
+            return Err(Error::param("tune.max_ms_per_frame", format!("must be finite and > 0, got {ms}")));
         }
     }
-    sampler_by_name(&opts.sampler).map_err(|e| Error::param("--sampler", e.to_string()))?;
+    sampler_by_name(&opts.sampler).map_err(|e| Error::param("tune.sampler", e.to_string()))?;
     if opts.clearing_piles == 0 || opts.clearing_piles > 100_000 {
-        return Err(Error::param("--clearing-piles", format!("must be in 1..=100000, got {}", opts.clearing_piles)));
+        return Err(Error::param("tune.clearing_piles", format!("must be in 1..=100000, got {}", opts.clearing_piles)));
     }
     if let Some(path) = &opts.base_config {
         // Checked before the scenes are made (it is read again over the scenes' type defaults).

@@ -98,11 +98,11 @@ pub fn build_scenes(
     match source {
         SceneSource::Synthetic { kind, scenes, objects, seed } => {
             if *scenes == 0 || *scenes > 10_000 {
-                return Err(Error::param("--scenes", format!("must be in 1..=10000, got {scenes}")));
+                return Err(Error::param("scene_source.scenes", format!("must be in 1..=10000, got {scenes}")));
             }
             let n_objects = objects.unwrap_or_else(|| default_pile_size(*kind));
             if n_objects == 0 || n_objects > 200 {
-                return Err(Error::param("--objects", format!("must be in 1..=200, got {n_objects}")));
+                return Err(Error::param("scene_source.objects", format!("must be in 1..=200, got {n_objects}")));
             }
             let (bin, sensor) = (&options.bin, &options.sensor);
             let done = std::sync::atomic::AtomicUsize::new(0);
@@ -120,11 +120,11 @@ pub fn build_scenes(
         }
         SceneSource::Part { part, scenes, objects, seed } => {
             if *scenes == 0 || *scenes > 10_000 {
-                return Err(Error::param("--scenes", format!("must be in 1..=10000, got {scenes}")));
+                return Err(Error::param("scene_source.scenes", format!("must be in 1..=10000, got {scenes}")));
             }
             if let Some(n) = objects {
                 if *n == 0 || *n > 200 {
-                    return Err(Error::param("--objects", format!("must be in 1..=200, got {n}")));
+                    return Err(Error::param("scene_source.objects", format!("must be in 1..=200, got {n}")));
                 }
             }
             let (bin, sensor) = (&options.bin, &options.sensor);

@@ -12,7 +12,7 @@ pub fn search_space<P: Tunable>(pinned: &[(String, ParamValue)]) -> Result<Searc
         if !specs.iter().any(|s| s.name == name) {
             let names: Vec<&str> = specs.iter().map(|s| s.name).collect();
             return Err(Error::param(
-                format!("--fix {name}"),
+                format!("{}.{name}", P::TABLE),
                 format!("not a searchable {} parameter; expected one of {}", P::TABLE, names.join(", ")),
             ));
         }

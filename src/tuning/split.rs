@@ -12,7 +12,7 @@ use crate::objective::EvalScene;
 pub(super) fn split3(n: usize, fraction: f64, seed: u64) -> Result<(Vec<usize>, Vec<usize>, Vec<usize>)> {
     if n < 6 {
         return Err(Error::param(
-            "--scenes",
+            "scene_source.scenes",
             format!("{n} scenes are too few to split into tuning, selection and test sets (need >= 6)"),
         ));
     }

@@ -16,18 +16,18 @@ pub const MAX_TRIALS: usize = 100_000;
 /// Most trials evaluated at once.
 pub const MAX_JOBS: usize = 256;
 
-/// Checks a trial budget against `1..=`[`MAX_TRIALS`]; the error names `--trials`.
+/// Checks a trial budget against `1..=`[`MAX_TRIALS`]; the error names `tune.trials`.
 pub fn check_trials(trials: usize) -> Result<()> {
     if trials == 0 || trials > MAX_TRIALS {
-        return Err(Error::param("--trials", format!("must be in 1..={MAX_TRIALS}, got {trials}")));
+        return Err(Error::param("tune.trials", format!("must be in 1..={MAX_TRIALS}, got {trials}")));
     }
     Ok(())
 }
 
-/// Checks a number of parallel trials against `1..=`[`MAX_JOBS`]; the error names `--jobs`.
+/// Checks a number of parallel trials against `1..=`[`MAX_JOBS`]; the error names `tune.jobs`.
 pub fn check_jobs(jobs: usize) -> Result<()> {
     if jobs == 0 || jobs > MAX_JOBS {
-        return Err(Error::param("--jobs", format!("must be in 1..={MAX_JOBS}, got {jobs}")));
+        return Err(Error::param("tune.jobs", format!("must be in 1..={MAX_JOBS}, got {jobs}")));
     }
     Ok(())
 }
@@ -76,12 +76,12 @@ mod tests {
     use grasptune_tuner::SceneObjective;
 
     #[test]
-    fn bounds_name_their_flags() {
+    fn bounds_name_their_fields() {
         assert!(check_trials(1).is_ok() && check_trials(MAX_TRIALS).is_ok());
-        assert!(check_trials(0).unwrap_err().to_string().contains("--trials"));
+        assert!(check_trials(0).unwrap_err().to_string().contains("`tune.trials`"));
         assert!(check_trials(MAX_TRIALS + 1).is_err());
         assert!(check_jobs(1).is_ok() && check_jobs(MAX_JOBS).is_ok());
-        assert!(check_jobs(0).unwrap_err().to_string().contains("--jobs"));
+        assert!(check_jobs(0).unwrap_err().to_string().contains("`tune.jobs`"));
         assert!(check_jobs(MAX_JOBS + 1).is_err());
     }
 

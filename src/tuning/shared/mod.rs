@@ -46,30 +46,32 @@ impl SharedStudy {
         }
     }
 
-    /// Checks the timings (finite, positive, a grace period longer than the heartbeat interval).
+    /// Checks the timings (finite, positive, a grace period longer than the heartbeat interval) and
+    /// the study's name. The errors name the fields as [`crate::tuning::TuneOptions::storage`]'s
+    /// (`tune.grace_secs`), which the shells name as their users typed them.
     pub fn validate(&self) -> Result<()> {
-        let check = |flag: &str, v: f64, max: f64| {
+        let check = |field: &str, v: f64, max: f64| {
             if v.is_finite() && v > 0.0 && v <= max {
                 Ok(())
             } else {
-                Err(Error::param(flag, format!("must be in (0, {max}] seconds, got {v}")))
+                Err(Error::param(field, format!("must be in (0, {max}] seconds, got {v}")))
             }
         };
-        check("--heartbeat-interval", self.heartbeat_secs, 3600.0)?;
-        check("--grace-period", self.grace_secs, 86_400.0)?;
-        check("--storage-retry", self.retry_secs, 86_400.0)?;
-        check("poll", self.poll_secs, 3600.0)?;
+        check("tune.heartbeat_secs", self.heartbeat_secs, 3600.0)?;
+        check("tune.grace_secs", self.grace_secs, 86_400.0)?;
+        check("tune.retry_secs", self.retry_secs, 86_400.0)?;
+        check("tune.poll_secs", self.poll_secs, 3600.0)?;
         if self.grace_secs <= self.heartbeat_secs {
             return Err(Error::param(
-                "--grace-period",
+                "tune.grace_secs",
                 format!(
-                    "must exceed --heartbeat-interval ({} s), got {} s: a live worker's trials would be failed",
+                    "must exceed the heartbeat interval ({} s), got {} s: a live worker's trials would be failed",
                     self.heartbeat_secs, self.grace_secs
                 ),
             ));
         }
         if self.study.is_empty() || self.study.len() > 512 {
-            return Err(Error::param("--study", "a name of 1 to 512 characters".to_string()));
+            return Err(Error::param("tune.study", "a name of 1 to 512 characters".to_string()));
         }
         Ok(())
     }
@@ -87,8 +89,10 @@ impl SharedStudy {
                 grace: Duration::from_secs_f64(self.grace_secs),
                 retry_for: Duration::from_secs_f64(self.retry_secs),
             };
+            // A URL that is not PostgreSQL's is the user's to fix: named as the field it came from.
+            postgres::normalise_url(&self.url).map_err(|reason| Error::param("tune.storage", reason))?;
             let s = postgres::PgStorage::new(settings, space.clone(), run)
-                .map_err(|error| Error::Tuner { during: "--storage", error })?;
+                .map_err(|error| Error::Tuner { during: "shared storage", error })?;
             Ok(Box::new(s))
         }
         #[cfg(not(feature = "postgres"))]

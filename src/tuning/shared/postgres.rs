@@ -148,7 +148,7 @@ impl PgStorage {
         let url = normalise_url(&settings.url).map_err(storage_err)?;
         let shown = hide_password(&url);
         if settings.study.is_empty() || settings.study.len() > 512 {
-            return Err(storage_err("--study: a name of 1 to 512 characters".into()));
+            return Err(storage_err("the study's name must have 1 to 512 characters".into()));
         }
         Ok(PgStorage {
             settings: PgSettings { url, ..settings },
@@ -357,7 +357,7 @@ fn adopt(
     let mine = direction_name(header.direction);
     if directions != [mine] && directions != ["NOT_SET"] {
         return Err(Fail::Study(format!(
-            "study `{study}` has directions {directions:?}; grasptune tunes one objective, {mine}: choose another --study"
+            "study `{study}` has directions {directions:?}; grasptune tunes one objective, {mine}: choose another study name"
         )));
     }
     if directions == ["NOT_SET"] {
@@ -655,7 +655,7 @@ impl SharedStorage for PgStorage {
                 if let Some(theirs) = attr(tx, "grasptune:run")? {
                     if theirs != run {
                         return Err(Fail::Study(format!(
-                            "study `{study}` was created for another run ({theirs}; this worker: {run}); join it with the same arguments or choose another --study"
+                            "study `{study}` was created for another run ({theirs}; this worker: {run}); join it with the same arguments or choose another study name"
                         )));
                     }
                 }
