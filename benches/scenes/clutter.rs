@@ -8,7 +8,7 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
 /// 15 boxes and plates scattered over a 0.5 x 0.35 m area, some tilted up to 25 degrees.
-pub fn cluttered_scene(seed: u64) -> Scene {
+pub(crate) fn cluttered_scene(seed: u64) -> Scene {
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     let mut scene = Scene::new().with_floor();
     for id in 1..=15u32 {

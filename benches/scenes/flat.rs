@@ -9,11 +9,11 @@ use parry3d::math::{Pose, Rotation, Vector};
 use parry3d::shape::SharedShape;
 
 /// Camera height above the floor (m).
-pub const FLAT_HEIGHT: f32 = 0.8;
+pub(crate) const FLAT_HEIGHT: f32 = 0.8;
 
 /// The flat scenes by name: an empty floor, a 30 x 20 x 5 cm lid on the floor, two touching discs
 /// (radius 6 cm, 2 cm thick) lying on the floor.
-pub fn flat_scenes() -> Vec<(&'static str, Scene)> {
+pub(crate) fn flat_scenes() -> Vec<(&'static str, Scene)> {
     let disc = |id: u32, x: f32, scene: Scene| {
         // parry's cylinder axis is its local y: turned about x, the disc lies flat.
         let pose = Pose::from_parts(Vector::new(x, 0.0, 0.01), Rotation::from_rotation_x(std::f32::consts::FRAC_PI_2));
@@ -27,13 +27,13 @@ pub fn flat_scenes() -> Vec<(&'static str, Scene)> {
 }
 
 /// Intrinsics with the horizontal field of view of 640 px at fx = 600.
-pub fn flat_intrinsics(width: usize, height: usize) -> Intrinsics {
+pub(crate) fn flat_intrinsics(width: usize, height: usize) -> Intrinsics {
     let f = 600.0 * width as f64 / 640.0;
     Intrinsics::new(width, height, f, f, (width as f64 - 1.0) / 2.0, (height as f64 - 1.0) / 2.0).unwrap()
 }
 
 /// `scene` rendered looking straight down from [`FLAT_HEIGHT`] at `width x height`.
-pub fn flat_frame(scene: &Scene, width: usize, height: usize) -> (DepthMap, Intrinsics) {
+pub(crate) fn flat_frame(scene: &Scene, width: usize, height: usize) -> (DepthMap, Intrinsics) {
     let k = flat_intrinsics(width, height);
     (render(scene, &Camera::looking_down(k, FLAT_HEIGHT)).depth, k)
 }

@@ -24,20 +24,20 @@ use rand_chacha::ChaCha8Rng;
 
 /// Width and height of the seed depth frames: small, so that a case costs little, and large enough
 /// for both estimators to find grasps.
-pub const SEED_SIZE: (usize, usize) = (64, 48);
+pub(super) const SEED_SIZE: (usize, usize) = (64, 48);
 
 /// The largest image a fuzzed reader may accept (the readers' `max_pixels`): headers announcing more
 /// must be refused before decoding.
-pub const MAX_PIXELS: u64 = 1 << 20;
+pub(super) const MAX_PIXELS: u64 = 1 << 20;
 
 /// Estimators run on accepted frames of at most this many pixels (a mutated header may announce a
 /// valid but large image; its pixels then come from the reader, and the estimators' cost on large
 /// frames is the benches' business, not the fuzzer's).
-pub const MAX_ESTIMATOR_PIXELS: usize = 1 << 16;
+pub(super) const MAX_ESTIMATOR_PIXELS: usize = 1 << 16;
 
 /// Every input the harness mutates.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
-pub enum Target {
+pub(super) enum Target {
     /// 16-bit grey PNG depth.
     Png16,
     /// 32-bit float TIFF depth.
@@ -78,7 +78,7 @@ pub enum Target {
 
 impl Target {
     /// Every target, with its share of the cases (the dataset ones read a 640x480 scene and cost more).
-    pub const ALL: [(Target, u32); 18] = [
+    pub(super) const ALL: [(Target, u32); 18] = [
         (Target::Png16, 10),
         (Target::TiffF32, 8),
         (Target::TiffU16, 6),
@@ -140,14 +140,14 @@ impl Target {
     }
 
     /// A short name for reports.
-    pub fn name(self) -> String {
+    pub(super) fn name(self) -> String {
         format!("{self:?}")
     }
 }
 
 /// What a case did with its input.
 #[derive(Clone, Debug, PartialEq, Eq)]
-pub enum Outcome {
+pub(super) enum Outcome {
     /// The input was accepted (and, for frames, went through the estimators).
     Accepted,
     /// The input was refused with an error naming it (the message).
@@ -155,7 +155,7 @@ pub enum Outcome {
 }
 
 /// The valid files, a scratch folder for the mutated ones and a copy of one dataset scene.
-pub struct Fuzzer {
+pub(super) struct Fuzzer {
     seeds: Vec<(Target, Vec<u8>)>,
     /// The seed frame, for the targets that are not frames (intrinsics, masks, configs).
     depth: DepthMap,
@@ -232,7 +232,7 @@ fn written(dir: &Path, name: &str, write: impl FnOnce(&Path)) -> Vec<u8> {
 impl Fuzzer {
     /// Seeds in a new scratch folder `dir` (created); the dataset seed is a copy of scene `0000` of
     /// `datasets_dir/potato` when that exists.
-    pub fn new(dir: &Path, datasets_dir: Option<&Path>) -> Fuzzer {
+    pub(super) fn new(dir: &Path, datasets_dir: Option<&Path>) -> Fuzzer {
         std::fs::create_dir_all(dir).unwrap();
         let (depth, k) = seed_frame();
         let (w, h) = SEED_SIZE;
@@ -313,7 +313,7 @@ impl Fuzzer {
     }
 
     /// Runs every seed unmutated: each must be accepted, or the mutations of it test nothing.
-    pub fn check_seeds(&self) -> Result<(), String> {
+    pub(super) fn check_seeds(&self) -> Result<(), String> {
         for (t, bytes) in &self.seeds {
             match self.run(*t, bytes) {
                 Ok(Outcome::Accepted) => {}
@@ -325,18 +325,18 @@ impl Fuzzer {
     }
 
     /// The targets this fuzzer has seeds for, with their shares.
-    pub fn targets(&self) -> Vec<(Target, u32)> {
+    pub(super) fn targets(&self) -> Vec<(Target, u32)> {
         Target::ALL.iter().copied().filter(|(t, _)| self.seeds.iter().any(|(s, _)| s == t)).collect()
     }
 
     /// The seed bytes of `target`.
-    pub fn seed(&self, target: Target) -> &[u8] {
+    pub(super) fn seed(&self, target: Target) -> &[u8] {
         &self.seeds.iter().find(|(t, _)| *t == target).expect("a seed per target").1
     }
 
     /// Case `index` of run `seed`: its target and mutated bytes (a pure function of the two numbers,
     /// so that a failure replays with `--only INDEX`).
-    pub fn case(&self, seed: u64, index: u64) -> (Target, Vec<u8>) {
+    pub(super) fn case(&self, seed: u64, index: u64) -> (Target, Vec<u8>) {
         let mut rng = ChaCha8Rng::seed_from_u64(seed ^ index.wrapping_mul(0x9E37_79B9_7F4A_7C15));
         let targets = self.targets();
         let total: u32 = targets.iter().map(|t| t.1).sum();
@@ -358,7 +358,7 @@ impl Fuzzer {
     }
 
     /// Runs one mutated input of `target`. `Err` is a failure (a message saying what was wrong).
-    pub fn run(&self, target: Target, bytes: &[u8]) -> Result<Outcome, String> {
+    pub(super) fn run(&self, target: Target, bytes: &[u8]) -> Result<Outcome, String> {
         match target {
             Target::DatasetMeta | Target::DatasetTruth | Target::DatasetDepth | Target::DatasetInstances => {
                 self.run_dataset(target, bytes)
@@ -520,7 +520,7 @@ const EXTREME_TOKENS: [&str; 22] = [
 ];
 
 /// One to four stacked mutations of `seed` (mostly one).
-pub fn mutate(rng: &mut ChaCha8Rng, seed: &[u8], target: Target) -> Vec<u8> {
+pub(super) fn mutate(rng: &mut ChaCha8Rng, seed: &[u8], target: Target) -> Vec<u8> {
     let mut b = seed.to_vec();
     // Mostly one mutation (a reader's checks are met one at a time), sometimes up to four.
     let n = [1, 1, 1, 2, 2, 3, 4][rng.random_range(0..7)];

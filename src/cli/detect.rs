@@ -21,7 +21,7 @@ use super::input::{FrameArgs, WorkspaceArgs};
 
 /// Flags of `detect`.
 #[derive(Args, Debug)]
-pub struct DetectArgs {
+pub(super) struct DetectArgs {
     /// Which hand to plan for.
     #[arg(long, value_name = "two-finger|suction")]
     pub hand: Hand,
@@ -62,7 +62,7 @@ pub struct DetectArgs {
 }
 
 /// Runs `detect`. Nothing is written unless everything before it succeeded.
-pub fn run(args: DetectArgs) -> Result<()> {
+pub(super) fn run(args: DetectArgs) -> Result<()> {
     if args.top == 0 {
         return Err(Error::param("--top", "must be at least 1"));
     }

@@ -30,7 +30,7 @@ const DEPTH_EXTENSIONS: [&str; 5] = ["png", "tif", "tiff", "npy", "pfm"];
 
 /// Whether `--depth` asks for the batch mode: more than one value, `-`, a directory or a glob.
 /// One plain file keeps the single-frame output of the contract.
-pub fn is_batch(depth: &[PathBuf]) -> bool {
+pub(super) fn is_batch(depth: &[PathBuf]) -> bool {
     match depth {
         [] => false, // --dataset
         [one] => is_stdin(one) || one.is_dir() || is_glob(one),
@@ -186,7 +186,7 @@ impl Session<'_> {
 
 /// Runs `detect` in batch mode (see the module docs). Errors before the first frame (the config,
 /// flags that take one frame) end the run; a frame's error is that frame's line.
-pub fn run(args: &DetectArgs) -> Result<()> {
+pub(super) fn run(args: &DetectArgs) -> Result<()> {
     if args.output.is_some() || args.overlay.is_some() {
         return Err(Error::Usage(
             "--output and --overlay take one frame; with several frames detect prints one JSON line per frame".into(),

@@ -26,7 +26,7 @@ use super::verdict_overlays;
 /// Where the scenes come from: a dataset folder, synthetic scenes of one object type or of a
 /// user's part.
 #[derive(Args, Debug, Clone)]
-pub struct SourceArgs {
+pub(super) struct SourceArgs {
     /// A dataset folder (see datasets/README.md).
     #[arg(long, value_name = "DIR", conflicts_with_all = ["object", "part"], required_unless_present_any = ["object", "part"])]
     pub dataset: Option<PathBuf>,
@@ -54,7 +54,7 @@ pub struct SourceArgs {
 
 impl SourceArgs {
     /// The scene source, for one object type (`all` is handled by `tune`).
-    pub fn source(&self, kind: Option<ObjectKind>) -> Result<SceneSource> {
+    pub(super) fn source(&self, kind: Option<ObjectKind>) -> Result<SceneSource> {
         match (&self.dataset, kind) {
             (Some(dir), _) => Ok(SceneSource::Dataset(dir.clone())),
             (None, Some(kind)) => {
@@ -65,13 +65,13 @@ impl SourceArgs {
     }
 
     /// The scene source of one part file.
-    pub fn part_source(&self, path: &Path) -> Result<SceneSource> {
+    pub(super) fn part_source(&self, path: &Path) -> Result<SceneSource> {
         let part = Arc::new(Part::load(path)?);
         Ok(SceneSource::Part { part, scenes: self.scenes, objects: self.objects, seed: self.scene_seed })
     }
 
     /// `options` in the `--cell` file's cell (unchanged without one).
-    pub fn in_cell(&self, options: EvalOptions) -> Result<EvalOptions> {
+    pub(super) fn in_cell(&self, options: EvalOptions) -> Result<EvalOptions> {
         match &self.cell {
             Some(path) => Ok(options.in_cell(&Cell::load(path)?)),
             None => Ok(options),
@@ -81,7 +81,7 @@ impl SourceArgs {
 
 /// Flags of `eval`.
 #[derive(Args, Debug)]
-pub struct EvalArgs {
+pub(super) struct EvalArgs {
     #[command(flatten)]
     pub source: SourceArgs,
     /// The hand (default: the hand the paper used for the object type / the dataset's hand).
@@ -118,7 +118,7 @@ pub struct EvalArgs {
 }
 
 /// Runs `eval`.
-pub fn run(args: EvalArgs) -> Result<()> {
+pub(super) fn run(args: EvalArgs) -> Result<()> {
     let kind = args.source.object.as_deref().map(str::parse::<ObjectKind>).transpose()?;
     let source = match args.source.part.as_slice() {
         [] => args.source.source(kind)?,

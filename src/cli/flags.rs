@@ -46,7 +46,7 @@ fn flag_of(field: &str) -> Option<&'static str> {
 
 /// `e` naming flags instead of the library's fields (unknown names are kept: config keys such as
 /// `suction.cup_radius` are what a config file holds).
-pub fn named_by_flags(e: Error) -> Error {
+pub(super) fn named_by_flags(e: Error) -> Error {
     e.rename_parameters(|field| flag_of(field).map(str::to_string))
 }
 

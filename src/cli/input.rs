@@ -12,7 +12,7 @@ use grasptune::{Error, Result};
 
 /// A depth frame on disk and how to read it.
 #[derive(Args, Debug, Clone)]
-pub struct FrameArgs {
+pub(super) struct FrameArgs {
     /// Depth image: 16-bit PNG, f32 TIFF, NPY or PFM. `detect` also takes several files, a
     /// directory, a quoted glob (`'frames/*.png'`) or `-` (file names line by line on stdin) and then
     /// answers one JSON line per frame.
@@ -43,7 +43,7 @@ pub struct FrameArgs {
 
 impl FrameArgs {
     /// Reads the depth image and its intrinsics (sizes checked against each other).
-    pub fn load(&self) -> Result<(DepthMap, Intrinsics)> {
+    pub(super) fn load(&self) -> Result<(DepthMap, Intrinsics)> {
         let path = match self.depth.as_slice() {
             [one] => one,
             [] => return Err(Error::Usage("give --depth FILE".into())),
@@ -55,20 +55,20 @@ impl FrameArgs {
     }
 
     /// The read options of the flags, validated.
-    pub fn read_options(&self) -> Result<ReadOptions> {
+    pub(super) fn read_options(&self) -> Result<ReadOptions> {
         let opts = ReadOptions { depth_scale: self.depth_scale, max_pixels: self.max_pixels };
         opts.validate()?;
         Ok(opts)
     }
 
     /// Reads one depth image with these flags' scale and pixel limit.
-    pub fn read_depth_file(&self, path: &Path) -> Result<DepthMap> {
+    pub(super) fn read_depth_file(&self, path: &Path) -> Result<DepthMap> {
         read_depth(path, &self.read_options()?)
     }
 
     /// The intrinsics of the flags (file or --fx/--fy/--cx/--cy) for an image of `size`, checked
     /// against it.
-    pub fn intrinsics_for(&self, size: (usize, usize)) -> Result<Intrinsics> {
+    pub(super) fn intrinsics_for(&self, size: (usize, usize)) -> Result<Intrinsics> {
         let k = match &self.intrinsics {
             Some(path) => {
                 if self.fx.is_some() || self.fy.is_some() || self.cx.is_some() || self.cy.is_some() {
@@ -98,7 +98,7 @@ fn parse_roi(s: &str) -> std::result::Result<[usize; 4], String> {
 
 /// Which pixels are objects: the workspace flags.
 #[derive(Args, Debug, Clone)]
-pub struct WorkspaceArgs {
+pub(super) struct WorkspaceArgs {
     /// Region of interest in pixels, end exclusive.
     #[arg(long, value_name = "U0,V0,U1,V1", value_parser = parse_roi)]
     pub roi: Option<[usize; 4]>,
@@ -131,7 +131,7 @@ pub struct WorkspaceArgs {
 
 impl WorkspaceArgs {
     /// Builds the workspace for a frame of `depth`'s size, reading the mask and background files.
-    pub fn build(&self, frame: &FrameArgs, depth: &DepthMap) -> Result<Workspace> {
+    pub(super) fn build(&self, frame: &FrameArgs, depth: &DepthMap) -> Result<Workspace> {
         let (w, h) = (depth.width(), depth.height());
         let mask = self.mask.as_ref().map(|p| read_mask(p, w, h)).transpose()?;
         let background = match &self.background {

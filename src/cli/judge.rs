@@ -17,7 +17,7 @@ use grasptune::{Error, Result};
 
 /// Flags of `judge`.
 #[derive(Args, Debug)]
-pub struct JudgeArgs {
+pub(super) struct JudgeArgs {
     /// The dataset whose truth decides.
     #[arg(long, value_name = "DIR")]
     pub dataset: PathBuf,
@@ -64,7 +64,7 @@ fn best_grasp(path: &Path) -> Result<Option<Candidate>> {
 }
 
 /// Runs `judge`.
-pub fn run(args: JudgeArgs) -> Result<()> {
+pub(super) fn run(args: JudgeArgs) -> Result<()> {
     let ds = Dataset::open(&args.dataset)?;
     let single = args.grasps.is_file();
     if single && ds.len() != 1 {

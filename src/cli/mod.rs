@@ -41,7 +41,7 @@ enum Command {
 }
 
 /// Runs the CLI; returns the process exit status.
-pub fn main() -> ExitCode {
+pub(crate) fn main() -> ExitCode {
     let cli = match Cli::try_parse() {
         Ok(cli) => cli,
         Err(e) if e.use_stderr() => {

@@ -5,7 +5,7 @@ use std::io::IsTerminal;
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 
 /// A bar of `len` steps with `message`, or a hidden one when stderr is not a terminal or `CI` is set.
-pub fn bar(len: u64, message: &str) -> ProgressBar {
+pub(super) fn bar(len: u64, message: &str) -> ProgressBar {
     let interactive = std::io::stderr().is_terminal() && std::env::var_os("CI").is_none();
     let pb = ProgressBar::with_draw_target(
         Some(len),

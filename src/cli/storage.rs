@@ -6,7 +6,7 @@ use grasptune::{Error, Result};
 
 /// Flags of a shared study (`tune --storage URL --study NAME`).
 #[derive(Args, Debug, Default)]
-pub struct StorageArgs {
+pub(super) struct StorageArgs {
     /// Share the study with other workers through this database, in Optuna's schema:
     /// postgresql://USER[:PASSWORD]@HOST[:PORT]/DB (without it: the local journal in --out).
     #[arg(long, value_name = "URL", requires = "study")]
@@ -30,7 +30,7 @@ pub struct StorageArgs {
 
 impl StorageArgs {
     /// The shared study for one object type (`label` when several are tuned), if any.
-    pub fn shared(&self, label: Option<&str>) -> Result<Option<SharedStudy>> {
+    pub(super) fn shared(&self, label: Option<&str>) -> Result<Option<SharedStudy>> {
         let (Some(url), Some(study)) = (&self.storage, &self.study) else {
             return Ok(None);
         };

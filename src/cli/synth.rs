@@ -11,7 +11,7 @@ use super::progress::bar;
 
 /// Flags of `synth`.
 #[derive(Args, Debug)]
-pub struct SynthArgs {
+pub(super) struct SynthArgs {
     /// Object type: nugget, potato, banana, cable, flat_cable, soap_bottle, mayo_packet, plastic_part, hinge.
     #[arg(long, value_name = "TYPE", conflicts_with = "part", required_unless_present = "part")]
     pub object: Option<ObjectKind>,
@@ -38,7 +38,7 @@ pub struct SynthArgs {
 }
 
 /// Runs `synth`.
-pub fn run(args: SynthArgs) -> Result<()> {
+pub(super) fn run(args: SynthArgs) -> Result<()> {
     if args.out.join("dataset.toml").exists() {
         // Checked again by the library before it writes; here before the part and cell are read.
         return Err(Error::AlreadyExists {

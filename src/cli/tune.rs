@@ -21,7 +21,7 @@ use super::storage::StorageArgs;
 
 /// What each scene is scored by.
 #[derive(Clone, Copy, Debug, ValueEnum)]
-pub enum ObjectiveArg {
+pub(super) enum ObjectiveArg {
     /// Success of the rank-1 grasp on each scene.
     Top1,
     /// Success rate of a bin-clearing episode per scene (slower: physics after every pick).
@@ -30,7 +30,7 @@ pub enum ObjectiveArg {
 
 /// Flags of `tune`.
 #[derive(Args, Debug)]
-pub struct TuneArgs {
+pub(super) struct TuneArgs {
     #[command(flatten)]
     pub source: SourceArgs,
     /// The hand (default: the paper's hand for the object type / the dataset's hand).
@@ -88,7 +88,7 @@ pub struct TuneArgs {
 }
 
 /// Runs `tune`.
-pub fn run(args: TuneArgs) -> Result<()> {
+pub(super) fn run(args: TuneArgs) -> Result<()> {
     // One study per object type or per part file (all loaded first: a bad file fails before any work).
     let studies: Vec<PlannedStudy> = if args.source.part.is_empty() {
         let kinds: Vec<Option<ObjectKind>> = match args.source.object.as_deref() {

@@ -14,10 +14,10 @@ use grasptune::{Error, Result};
 use rayon::prelude::*;
 
 /// How many ranks each overlay draws and judges.
-pub const RANKS: usize = 5;
+pub(super) const RANKS: usize = 5;
 
 /// Writes `<dir>/<scene>.png` for every scene: the top [`RANKS`] grasps of `params` with their verdicts.
-pub fn write(scenes: &[EvalScene], params: &HandParams, options: &EvalOptions, dir: &Path) -> Result<()> {
+pub(super) fn write(scenes: &[EvalScene], params: &HandParams, options: &EvalOptions, dir: &Path) -> Result<()> {
     std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
     scenes.par_iter().try_for_each(|scene| {
         let img = overlay(scene, params, options)?;
@@ -27,7 +27,7 @@ pub fn write(scenes: &[EvalScene], params: &HandParams, options: &EvalOptions, d
 
 /// Writes `<dir>/<try>.png` (the try's index, from 1, zero-padded to three digits): the grasp a
 /// clearing try made, drawn on the frame the estimator saw, with its verdict and the try's number.
-pub fn write_try(scene: &EvalScene, t: &TryView<'_>, params: &HandParams, dir: &Path) -> Result<()> {
+pub(super) fn write_try(scene: &EvalScene, t: &TryView<'_>, params: &HandParams, dir: &Path) -> Result<()> {
     std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
     let k = &scene.intrinsics;
     let (mut img, (u, v)) = match (t.candidate, params) {
@@ -52,7 +52,7 @@ pub fn write_try(scene: &EvalScene, t: &TryView<'_>, params: &HandParams, dir: &
 /// Beside it, the frame itself (`...-no-grasp.npy`, metres) and the workspace mask
 /// (`...-no-grasp-mask.png`, 255 = may hold objects), so that `detect --depth F.npy --mask M.png`
 /// with the scene's intrinsics reruns the estimator on exactly what it saw.
-pub fn write_no_grasp(
+pub(super) fn write_no_grasp(
     scene: &EvalScene,
     f: &NoGraspView<'_>,
     params: &HandParams,

@@ -47,7 +47,7 @@ pub(crate) struct World {
 
 impl World {
     /// A world with the bin's static environment and no objects.
-    pub fn new(bin: &BinSpec) -> World {
+    pub(crate) fn new(bin: &BinSpec) -> World {
         let mut world = PhysicsWorld::new();
         world.gravity = Vector::new(0.0, 0.0, -9.81);
         world.integration_parameters.dt = bin.settle.dt;
@@ -72,7 +72,7 @@ impl World {
     /// Adds a dynamic body and returns its index among the dynamic bodies. A compound becomes one
     /// collider per part on the same rigid body (rapier's usual way; a single compound collider
     /// let long compounds sink into the floor slab), with the whole shape's mass properties.
-    pub fn add(&mut self, body: &DynBody) -> usize {
+    pub(crate) fn add(&mut self, body: &DynBody) -> usize {
         let mp = body.props.mass_properties.unwrap_or_else(|| mass_properties_of(body.shape, body.props.mass));
         let rb = RigidBodyBuilder::dynamic()
             .pose(body.pose)
@@ -99,7 +99,7 @@ impl World {
     }
 
     /// Highest point of any dynamic body (z of its world AABB top), or the floor if there are none.
-    pub fn top(&self) -> f32 {
+    pub(crate) fn top(&self) -> f32 {
         self.handles
             .iter()
             .flat_map(|h| self.world.bodies[*h].colliders().iter())
@@ -108,7 +108,7 @@ impl World {
     }
 
     /// Advances the simulation by `seconds` (rounded up to whole steps).
-    pub fn run(&mut self, seconds: f32) {
+    pub(crate) fn run(&mut self, seconds: f32) {
         let steps = (seconds / self.bin.settle.dt).ceil() as usize;
         for _ in 0..steps {
             self.world.step();
@@ -116,7 +116,7 @@ impl World {
     }
 
     /// Whether every dynamic body is slower than the rest thresholds.
-    pub fn at_rest(&self) -> bool {
+    pub(crate) fn at_rest(&self) -> bool {
         let s = &self.bin.settle;
         self.handles.iter().all(|h| {
             let b = &self.world.bodies[*h];
@@ -127,7 +127,7 @@ impl World {
 
     /// Steps until at rest on three checks in a row (checked every 1/20 s, and only after 0.2 s, so
     /// that nothing is caught at the top of a bounce or the start of a slide) or until `max_time`.
-    pub fn settle(&mut self, max_time: f32) -> SettleReport {
+    pub(crate) fn settle(&mut self, max_time: f32) -> SettleReport {
         let dt = self.bin.settle.dt;
         let check_every = ((0.05 / dt).round() as usize).max(1);
         let max_steps = (max_time / dt).ceil() as usize;
@@ -146,7 +146,7 @@ impl World {
     }
 
     /// Current poses of the dynamic bodies, in insertion order.
-    pub fn poses(&self) -> Vec<Pose> {
+    pub(crate) fn poses(&self) -> Vec<Pose> {
         self.handles.iter().map(|h| *self.world.bodies[*h].position()).collect()
     }
 }

@@ -19,15 +19,15 @@ use super::working::Rect;
 
 /// Fewest output rows per band: fewer bands would leave the second core idle on small crops, more
 /// would spend most of the work on halos.
-pub const MIN_BAND_ROWS: usize = 16;
+pub(super) const MIN_BAND_ROWS: usize = 16;
 
 /// Bands are at least this many halos tall, so the halo rows (two per band) cost at most a quarter of
 /// the band's own rows.
-pub const BAND_HALO_RATIO: usize = 8;
+pub(super) const BAND_HALO_RATIO: usize = 8;
 
 /// One band's summed-area table, addressed in image coordinates.
 #[derive(Clone, Debug, Default)]
-pub struct Tile<const N: usize> {
+pub(super) struct Tile<const N: usize> {
     table: Integral<N>,
     /// Image column and row of the table's pixel (0, 0).
     u0: usize,
@@ -39,13 +39,13 @@ impl<const N: usize> Tile<N> {
     /// image, and the number of pixels the clipped window covers. `half` must not exceed the halo the
     /// tile was built with (the table then reaches every window, except where the image ends).
     #[inline]
-    pub fn window(&self, u: usize, v: usize, half: usize) -> ([f64; N], usize) {
+    pub(super) fn window(&self, u: usize, v: usize, half: usize) -> ([f64; N], usize) {
         self.table.window(u - self.u0, v - self.v0, half)
     }
 }
 
 /// Pixels whose window sums a stage turns into results together (see [`Batch`]).
-pub const BATCH: usize = 8;
+pub(super) const BATCH: usize = 8;
 
 /// The window sums of up to [`BATCH`] pixels of one row, channel by channel: the per-pixel solves
 /// (plane fits, variances) are divisions and square roots, whose latency one pixel at a time leaves
@@ -53,7 +53,7 @@ pub const BATCH: usize = 8;
 /// pixels per division. Packed and scalar IEEE operations round alike, so a batch's results are the
 /// same floats as one pixel's solve at a time.
 #[derive(Clone, Debug)]
-pub struct Batch<const N: usize> {
+pub(super) struct Batch<const N: usize> {
     /// `sums[c][k]`: channel `c` of lane `k`. Lanes from `len` on hold stale or zero sums, whose
     /// (meaningless, possibly infinite or NaN) results the solvers compute and callers ignore.
     pub sums: [[f64; BATCH]; N],
@@ -72,7 +72,7 @@ impl<const N: usize> Default for Batch<N> {
 impl<const N: usize> Batch<N> {
     /// Adds the sums of the pixel at `column`; true when the batch is then full.
     #[inline]
-    pub fn push(&mut self, column: usize, sums: [f64; N]) -> bool {
+    pub(super) fn push(&mut self, column: usize, sums: [f64; N]) -> bool {
         let k = self.len;
         for (channel, x) in self.sums.iter_mut().zip(sums) {
             channel[k] = x;
@@ -84,18 +84,18 @@ impl<const N: usize> Batch<N> {
 
     /// Empties the batch for the next pixels (the stale sums stay, see [`Batch::sums`]).
     #[inline]
-    pub fn clear(&mut self) {
+    pub(super) fn clear(&mut self) {
         self.len = 0;
     }
 
     /// The lanes in use with their columns.
-    pub fn lanes(&self) -> impl Iterator<Item = (usize, usize)> + '_ {
+    pub(super) fn lanes(&self) -> impl Iterator<Item = (usize, usize)> + '_ {
         self.columns[..self.len].iter().copied().enumerate()
     }
 }
 
 /// Band height (output rows) for windows of at most `halo` pixels of half-size.
-pub fn band_rows(halo: usize) -> usize {
+pub(super) fn band_rows(halo: usize) -> usize {
     MIN_BAND_ROWS.max(BAND_HALO_RATIO * halo)
 }
 
@@ -104,7 +104,7 @@ pub fn band_rows(halo: usize) -> usize {
 /// rect's columns, both grown by `halo` (clipped to the image; `None` adds nothing), then calls
 /// `per_row(v, row, &tile)` for each of its rows, `row` being the whole image row `v` of `out`.
 #[allow(clippy::too_many_arguments)]
-pub fn for_each_band<T: Send, const N: usize>(
+pub(super) fn for_each_band<T: Send, const N: usize>(
     out: &mut [T],
     (width, height): (usize, usize),
     rect: Rect,

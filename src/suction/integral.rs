@@ -9,7 +9,7 @@
 
 /// An integral image of `N` channels over a `width x height` image.
 #[derive(Clone, Debug, Default)]
-pub struct Integral<const N: usize> {
+pub(super) struct Integral<const N: usize> {
     width: usize,
     height: usize,
     /// `(height + 1) x (width + 1)` prefix sums, row-major; row 0 and column 0 are zero. Its capacity
@@ -19,8 +19,10 @@ pub struct Integral<const N: usize> {
 
 impl<const N: usize> Integral<N> {
     /// Builds the table of `value(u, v)` for every pixel (column u, row v); `None` adds nothing (how
-    /// holes are excluded from every sum).
-    pub fn build(width: usize, height: usize, value: impl Fn(usize, usize) -> Option<[f64; N]>) -> Self {
+    /// holes are excluded from every sum). The estimator reuses one table per band with
+    /// [`Integral::rebuild`]; this is for the tests.
+    #[cfg(test)]
+    pub(super) fn build(width: usize, height: usize, value: impl Fn(usize, usize) -> Option<[f64; N]>) -> Self {
         let mut t = Integral::default();
         t.rebuild(width, height, value);
         t
@@ -29,7 +31,7 @@ impl<const N: usize> Integral<N> {
     /// [`Integral::build`] into this table's allocation, which it only grows: every entry is
     /// written once, in order, and nothing is zero-filled first (a band's table is most of a
     /// megabyte, and bands are many per frame).
-    pub fn rebuild(&mut self, width: usize, height: usize, value: impl Fn(usize, usize) -> Option<[f64; N]>) {
+    pub(super) fn rebuild(&mut self, width: usize, height: usize, value: impl Fn(usize, usize) -> Option<[f64; N]>) {
         let stride = width + 1;
         self.width = width;
         self.height = height;
@@ -56,19 +58,9 @@ impl<const N: usize> Integral<N> {
         }
     }
 
-    /// Image width.
-    pub fn width(&self) -> usize {
-        self.width
-    }
-
-    /// Image height.
-    pub fn height(&self) -> usize {
-        self.height
-    }
-
     /// Channel sums over the pixels `[u0, u1) x [v0, v1)` (the caller clips to the image).
     #[inline]
-    pub fn sum(&self, u0: usize, v0: usize, u1: usize, v1: usize) -> [f64; N] {
+    pub(super) fn sum(&self, u0: usize, v0: usize, u1: usize, v1: usize) -> [f64; N] {
         let s = self.width + 1;
         let (a, b, c, d) =
             (&self.table[v0 * s + u0], &self.table[v0 * s + u1], &self.table[v1 * s + u0], &self.table[v1 * s + u1]);
@@ -82,7 +74,7 @@ impl<const N: usize> Integral<N> {
     /// Channel sums over the `(2 half + 1)^2` window centred on (u, v), clipped to the image, and the
     /// number of pixels the clipped window covers.
     #[inline]
-    pub fn window(&self, u: usize, v: usize, half: usize) -> ([f64; N], usize) {
+    pub(super) fn window(&self, u: usize, v: usize, half: usize) -> ([f64; N], usize) {
         let (u0, v0) = (u.saturating_sub(half), v.saturating_sub(half));
         let (u1, v1) = ((u + half + 1).min(self.width), (v + half + 1).min(self.height));
         (self.sum(u0, v0, u1, v1), (u1 - u0) * (v1 - v0))

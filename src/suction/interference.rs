@@ -24,7 +24,7 @@ use super::working::Cloud;
 
 /// Why a pose was refused.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum Interference {
+pub(super) enum Interference {
     /// A point inside the footprint sticks up above the cup's plane.
     SticksUp,
     /// A point inside the footprint lies too far below the cup's plane (air leak).
@@ -38,7 +38,7 @@ pub enum Interference {
 /// The tool's envelope in the form the check needs (metres): cup, seal tolerance against noise, and the
 /// cylinder that covers bellows and shaft.
 #[derive(Clone, Copy, Debug)]
-pub struct ToolEnvelope {
+pub(super) struct ToolEnvelope {
     /// Suction cup radius.
     pub cup_radius: f64,
     /// Allowed deviation from the cup's plane.
@@ -53,7 +53,7 @@ pub struct ToolEnvelope {
 
 impl ToolEnvelope {
     /// The hand of `params`.
-    pub fn of(params: &SuctionParams) -> ToolEnvelope {
+    pub(super) fn of(params: &SuctionParams) -> ToolEnvelope {
         ToolEnvelope {
             cup_radius: params.hand.cup_radius,
             seal_tolerance: params.seal_tolerance,
@@ -74,7 +74,12 @@ const RIM_INNER: f64 = 0.6;
 /// measured against. Up to `outlier_fraction` of the footprint's points may break each rule (sensor
 /// noise of a millimetre at 0.8 m puts a few percent of the points of a perfectly flat face beyond a
 /// 1.5 mm tolerance); a real groove, edge or obstacle under a cup covers far more than that.
-pub fn check_pose(cloud: &Cloud, index: usize, approach: [f32; 3], hand: &ToolEnvelope) -> Result<(), Interference> {
+pub(super) fn check_pose(
+    cloud: &Cloud,
+    index: usize,
+    approach: [f32; 3],
+    hand: &ToolEnvelope,
+) -> Result<(), Interference> {
     let p = cloud.points[index];
     let (px, py, pz) = (p[0] as f64, p[1] as f64, p[2] as f64);
     let a = [approach[0] as f64, approach[1] as f64, approach[2] as f64];
@@ -172,7 +177,7 @@ pub fn check_pose(cloud: &Cloud, index: usize, approach: [f32; 3], hand: &ToolEn
 
 /// Outcome of the walk over one region's pixels.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
-pub struct Walk {
+pub(super) struct Walk {
     /// The first interference-free pixel, if any within the trial budget.
     pub found: Option<PixelScore>,
     /// Poses refused before it (or in all, when none was found).
@@ -184,7 +189,7 @@ pub struct Walk {
 ///
 /// Only the best `max_trials` pixels are needed, so they are selected in linear time and only they
 /// are sorted.
-pub fn first_free(
+pub(super) fn first_free(
     cloud: &Cloud,
     normals: &[[f32; 3]],
     mut scores: Vec<PixelScore>,

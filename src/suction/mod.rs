@@ -11,26 +11,28 @@
 //!    first, and the regular level's follow where their regions hold none of the strict level's
 //!    candidates (a seam across a face, such as a hinge opened almost flat, can stay flat at the
 //!    regular level, and the centroid grade would put the cup on it);
-//! 3. [`watershed`] + [`segment`]: connected flat areas, split at necks by a distance-transform marker
+//! 3. [`watershed`] + `segment.rs`: connected flat areas, split at necks by a distance-transform marker
 //!    watershed (small enclosed dropout holes filled first, so a hole does not split a face), areas
 //!    smaller than the cup dropped;
-//! 4. [`score`]: per-pixel grades A / B / C of distance to centroid, normal variance, approach angle,
+//! 4. `score.rs`: per-pixel grades A / B / C of distance to centroid, normal variance, approach angle,
 //!    depth below the top of the pile, distance inside the flat area and the flat area's size,
 //!    score = #A - #C;
-//! 5. [`interference`]: each region's pixels best first until the cup seals and the tool body is free;
-//! 6. [`rank`]: the regions' candidates by score, then the tie-break metric.
+//! 5. `interference.rs`: each region's pixels best first until the cup seals and the tool body is free;
+//! 6. `rank.rs`: the regions' candidates by score, then the tie-break metric.
 //!
 //! Holes (NaN) are excluded from every sum and never produce a normal, a flat pixel or a grasp.
 
-pub mod bands;
+// The stages are private, except the four that tests/integration/suction_scenes.rs checks against
+// naive versions (its property tests): users call `detect` with `SuctionParams`.
+mod bands;
 pub mod flatness;
-pub mod integral;
-pub mod interference;
+mod integral;
+mod interference;
 pub mod normals;
-pub mod params;
-pub mod rank;
-pub mod score;
-pub mod segment;
+mod params;
+mod rank;
+mod score;
+mod segment;
 pub mod watershed;
 pub mod working;
 

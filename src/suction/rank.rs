@@ -14,7 +14,7 @@ use crate::grasp::SuctionGrasp;
 
 /// One region's candidate: its best interference-free pixel.
 #[derive(Clone, Copy, Debug)]
-pub struct RegionCandidate {
+pub(super) struct RegionCandidate {
     /// The pixel and its metrics.
     pub pixel: PixelScore,
     /// The region's label.
@@ -27,7 +27,7 @@ pub struct RegionCandidate {
 
 /// Best first: the strict level's, then higher score, then smaller tie-break metric, then smaller
 /// region label.
-pub fn order(a: &RegionCandidate, b: &RegionCandidate, tie: TieBreak) -> Ordering {
+pub(super) fn order(a: &RegionCandidate, b: &RegionCandidate, tie: TieBreak) -> Ordering {
     a.level
         .cmp(&b.level)
         .then(b.pixel.score.cmp(&a.pixel.score))
@@ -38,7 +38,7 @@ pub fn order(a: &RegionCandidate, b: &RegionCandidate, tie: TieBreak) -> Orderin
 /// Sorts `candidates` best first, drops each within `min_separation` of a better one
 /// ([`crate::separation`]) and converts the rest to output grasps (input-image pixels, camera-frame
 /// metres, rank 1 = best).
-pub fn rank(
+pub(super) fn rank(
     cloud: &Cloud,
     normals: &[[f32; 3]],
     mut candidates: Vec<RegionCandidate>,
@@ -76,6 +76,6 @@ pub fn rank(
 }
 
 /// The candidate of `region` (found at flatness `level`) from its walk's pixel.
-pub fn candidate(region: &Region, pixel: PixelScore, level: u8) -> RegionCandidate {
+pub(super) fn candidate(region: &Region, pixel: PixelScore, level: u8) -> RegionCandidate {
     RegionCandidate { pixel, region: region.label, area: region.area, level }
 }

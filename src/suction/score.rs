@@ -24,7 +24,7 @@ use super::working::Cloud;
 
 /// The metrics and grade score of one pixel.
 #[derive(Clone, Copy, Debug, PartialEq)]
-pub struct PixelScore {
+pub(super) struct PixelScore {
     /// Working-image index.
     pub index: u32,
     /// `#A - #C`.
@@ -44,7 +44,7 @@ pub struct PixelScore {
 impl PixelScore {
     /// The value of the tie-break metric.
     #[inline]
-    pub fn tie_metric(&self, tie: TieBreak) -> f32 {
+    pub(super) fn tie_metric(&self, tie: TieBreak) -> f32 {
         match tie {
             TieBreak::CentroidDistance => self.centroid_distance,
             TieBreak::NormalVariance => self.normal_variance,
@@ -55,7 +55,7 @@ impl PixelScore {
 
 /// Best first: higher score, then smaller tie-break metric, then smaller index.
 #[inline]
-pub fn better(a: &PixelScore, b: &PixelScore, tie: TieBreak) -> Ordering {
+pub(super) fn better(a: &PixelScore, b: &PixelScore, tie: TieBreak) -> Ordering {
     b.score.cmp(&a.score).then(a.tie_metric(tie).total_cmp(&b.tie_metric(tie))).then(a.index.cmp(&b.index))
 }
 
@@ -74,19 +74,21 @@ fn grade(x: f64, a: f64, c: f64) -> i8 {
 /// The top of the pile for [`score_region`]: the smallest camera-axis coordinate over the pixels of
 /// every region (flat, and large enough for the cup: a stray near reading is neither). `None` when
 /// there is no region.
-pub fn pile_top(cloud: &Cloud, regions: &[Region]) -> Option<f32> {
+pub(super) fn pile_top(cloud: &Cloud, regions: &[Region]) -> Option<f32> {
     regions.iter().flat_map(|r| r.pixels.iter()).map(|&i| cloud.points[i as usize][2]).reduce(f32::min)
 }
 
 /// The approach angle (radians) of a unit approach vector: its angle to the camera's +z axis.
 #[inline]
-pub fn approach_angle(approach: [f32; 3]) -> f64 {
+pub(super) fn approach_angle(approach: [f32; 3]) -> f64 {
     (approach[2] as f64).clamp(-1.0, 1.0).acos()
 }
 
 /// Metrics and grade scores of every pixel of `region`; `top_z` is the camera-axis coordinate (in the
-/// cloud's frame) of the top of the pile, the nearest flat point of the frame.
-pub fn score_region(
+/// cloud's frame) of the top of the pile, the nearest flat point of the frame. The estimator walks
+/// [`best_of_region`] instead; this whole-region grading is the reference the tests hold it to.
+#[cfg(test)]
+pub(super) fn score_region(
     cloud: &Cloud,
     normals: &[[f32; 3]],
     variance: &[f32],
@@ -165,7 +167,7 @@ impl<'a> Grader<'a> {
 /// A flat floor is one region of a whole frame: this keeps at most `2 keep` scores at a time (a
 /// selection when the buffer fills), and skips a pixel no better than the worst kept one.
 #[allow(clippy::too_many_arguments)] // the inputs of `score_region` and the walk's two limits
-pub fn best_of_region(
+pub(super) fn best_of_region(
     cloud: &Cloud,
     normals: &[[f32; 3]],
     variance: &[f32],

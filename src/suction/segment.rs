@@ -10,13 +10,13 @@ use crate::depth::components::label_runs_4;
 
 /// 4-connected components of `mask`, labelled 1.. in raster order of their first pixel (0 = off the
 /// mask); returns the labels and how many there are.
-pub fn label_components(mask: &[bool], width: usize, height: usize) -> (Vec<u32>, u32) {
+pub(super) fn label_components(mask: &[bool], width: usize, height: usize) -> (Vec<u32>, u32) {
     label_runs_4(mask, width, height, true)
 }
 
 /// One flat region of the working image.
 #[derive(Clone, Debug)]
-pub struct Region {
+pub(super) struct Region {
     /// Label (1..) in the renumbered label image.
     pub label: u32,
     /// Working-image indices of its pixels, in raster order.
@@ -29,7 +29,7 @@ pub struct Region {
 
 /// Metric area (m^2) seen by working pixel `index` on a surface with unit `approach`.
 #[inline]
-pub fn pixel_area(cloud: &Cloud, index: usize, approach: [f32; 3]) -> f64 {
+pub(super) fn pixel_area(cloud: &Cloud, index: usize, approach: [f32; 3]) -> f64 {
     let p = cloud.absolute(index);
     let range = (p[0] * p[0] + p[1] * p[1] + p[2] * p[2]).sqrt();
     let cos_alpha = p[2] / range;
@@ -40,7 +40,13 @@ pub fn pixel_area(cloud: &Cloud, index: usize, approach: [f32; 3]) -> f64 {
 
 /// Gathers the regions of `labels` (`count` labels) whose area is at least `min_area`, renumbers
 /// `labels` in place (dropped regions become 0) and returns the regions in label order.
-pub fn regions(cloud: &Cloud, normals: &[[f32; 3]], labels: &mut [u32], count: u32, min_area: f64) -> Vec<Region> {
+pub(super) fn regions(
+    cloud: &Cloud,
+    normals: &[[f32; 3]],
+    labels: &mut [u32],
+    count: u32,
+    min_area: f64,
+) -> Vec<Region> {
     let mut all: Vec<Region> =
         (1..=count).map(|l| Region { label: l, pixels: Vec::new(), area: 0.0, centroid: [0.0; 3] }).collect();
     for (i, &l) in labels.iter().enumerate() {

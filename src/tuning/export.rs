@@ -50,7 +50,7 @@ pub(super) struct Exported<P> {
 
 impl<P> Exported<P> {
     /// Whether the exported config is the default (no trial passed the rule).
-    pub fn is_default(&self) -> bool {
+    pub(super) fn is_default(&self) -> bool {
         self.trial.is_none()
     }
 }

@@ -17,7 +17,7 @@ use crate::depth::{DepthMap, Intrinsics, Mask};
 
 /// Quantities fixed for a frame, in samples of the working grid.
 #[derive(Clone, Copy, Debug)]
-pub struct FrameGeometry {
+pub(super) struct FrameGeometry {
     /// Working-grid focal length (samples per metre at 1 m).
     pub focal: f64,
     /// Finger footprint at the smallest gap (at the frame's nearest depth: conservative).
@@ -60,7 +60,7 @@ pub struct AngleStats {
 /// image, a centre at an object's ragged border can land on the pixel beside it; this check makes
 /// "a grasp's centre lies on an object pixel" hold exactly where the caller looks.
 #[derive(Clone, Copy)]
-pub struct ObjectPixels<'a> {
+pub(super) struct ObjectPixels<'a> {
     /// The full depth map.
     pub depth: &'a DepthMap,
     /// Which pixels are objects (`None`: every pixel with a reading).
@@ -69,7 +69,7 @@ pub struct ObjectPixels<'a> {
 
 impl ObjectPixels<'_> {
     /// Whether the pixel nearest to (u, v) is an object pixel with a reading.
-    pub fn contains(&self, u: f64, v: f64) -> bool {
+    pub(super) fn contains(&self, u: f64, v: f64) -> bool {
         let (u, v) = (u.round(), v.round());
         if !(u >= 0.0 && v >= 0.0 && u < self.depth.width() as f64 && v < self.depth.height() as f64) {
             return false;
@@ -81,7 +81,7 @@ impl ObjectPixels<'_> {
 
 /// A pair mapped back to the original image.
 #[derive(Clone, Copy, Debug)]
-pub struct AngleGrasp {
+pub(super) struct AngleGrasp {
     /// Grasp centre, original image column (sub-pixel).
     pub u: f64,
     /// Grasp centre, original image row.
@@ -96,7 +96,7 @@ pub struct AngleGrasp {
 
 /// Buffers reused across directions by one worker.
 #[derive(Default)]
-pub struct AngleWorkspace {
+pub(super) struct AngleWorkspace {
     depth: Vec<f32>,
     obstacle: Vec<f32>,
     object: Vec<bool>,
@@ -112,7 +112,7 @@ pub struct AngleWorkspace {
 }
 
 /// Runs direction `theta` (radians) on `grid`.
-pub fn process_angle(
+pub(super) fn process_angle(
     theta: f64,
     grid: &WorkingGrid,
     original: ObjectPixels,

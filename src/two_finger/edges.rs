@@ -19,7 +19,7 @@
 
 /// Which finger an edge is for.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum Side {
+pub(super) enum Side {
     /// Far -> near along +x: the object is to the right, the left finger goes on the left.
     Left,
     /// Near -> far along +x: the object is to the left, the right finger goes on the right.
@@ -28,7 +28,7 @@ pub enum Side {
 
 /// One edge on a row.
 #[derive(Clone, Copy, Debug, PartialEq)]
-pub struct Edge {
+pub(super) struct Edge {
     /// Which finger it is for.
     pub side: Side,
     /// Column of the last reading on the far (low) side, next to the edge.
@@ -44,7 +44,7 @@ pub struct Edge {
 impl Edge {
     /// Sub-sample column of the contact: half a sample from the far-side reading toward the edge.
     #[inline]
-    pub fn contact(&self) -> f32 {
+    pub(super) fn contact(&self) -> f32 {
         match self.side {
             Side::Left => self.far as f32 + 0.5,
             Side::Right => self.far as f32 - 0.5,
@@ -53,14 +53,14 @@ impl Edge {
 
     /// Height of the edge (metres).
     #[inline]
-    pub fn height(&self) -> f32 {
+    pub(super) fn height(&self) -> f32 {
         self.z_bottom - self.z_top
     }
 }
 
 /// Edge detection settings, in samples of the working grid.
 #[derive(Clone, Copy, Debug)]
-pub struct EdgeConfig {
+pub(super) struct EdgeConfig {
     /// Depth jump (metres) one step of an edge must reach.
     pub strong: f32,
     /// Depth jump (metres) a step needs to extend an edge (half of `strong`).
@@ -81,7 +81,7 @@ struct Run {
 }
 
 /// Appends the edges of `row` (depths in metres, `NaN` = no reading) to `out`, in increasing x.
-pub fn row_edges(row: &[f32], cfg: &EdgeConfig, out: &mut Vec<Edge>) {
+pub(super) fn row_edges(row: &[f32], cfg: &EdgeConfig, out: &mut Vec<Edge>) {
     let mut prev: Option<usize> = None;
     let mut run: Option<Run> = None;
     for (x, &z) in row.iter().enumerate() {

@@ -28,7 +28,7 @@ use crate::depth::components::label_4_connected;
 
 /// Surface labels of a working grid and each surface's exposure.
 #[derive(Clone, Debug, Default)]
-pub struct Exposure {
+pub(super) struct Exposure {
     width: usize,
     height: usize,
     /// Surface of each sample, 1.. (0 = no reading).
@@ -46,7 +46,7 @@ impl Exposure {
     /// across runs of at most `max_gap` missing samples: a structured-light sensor leaves a shadow
     /// (no reading) right beside the edge of an object lying on another, and without bridging it the
     /// lower object would never see the one on top of it.
-    pub fn measure(depth: &[f32], w: usize, h: usize, step: f32, max_gap: usize) -> Self {
+    pub(super) fn measure(depth: &[f32], w: usize, h: usize, step: f32, max_gap: usize) -> Self {
         let labels = label_surfaces(depth, w, h, step);
         let count = labels.iter().copied().max().unwrap_or(0) as usize;
         let (mut up, mut border) = (vec![0u32; count + 1], vec![0u32; count + 1]);
@@ -113,7 +113,7 @@ impl Exposure {
 
     /// Centrality (see the module docs) of a grasp at working-grid sample `(i, j)` on the surface
     /// found as [`Exposure::at`] finds it; 1 when there is none (no evidence against the grasp).
-    pub fn centrality(&self, i: f64, j: f64) -> f32 {
+    pub(super) fn centrality(&self, i: f64, j: f64) -> f32 {
         let Some(l) = self.surface_at(i, j) else { return 1.0 };
         let ([cx, cy], r) = self.shape[l];
         let d = ((i - cx).powi(2) + (j - cy).powi(2)).sqrt();
@@ -126,7 +126,7 @@ impl Exposure {
     /// Exposure of the surface at working-grid sample `(i, j)` (fractional, rounded); where that
     /// sample has no reading, of the first labelled sample among its 8 neighbours; 1 (no evidence of
     /// anything on top) when there is none.
-    pub fn at(&self, i: f64, j: f64) -> f32 {
+    pub(super) fn at(&self, i: f64, j: f64) -> f32 {
         self.surface_at(i, j).map_or(1.0, |l| self.exposure[l])
     }
 }
@@ -158,7 +158,7 @@ fn successive_readings(
 /// 4-connected smooth surfaces of `depth` (`width x height`, `NaN` = no reading): neighbours with
 /// readings whose depths differ by less than `step` share a label, 1.. in raster order of their
 /// first sample; 0 = no reading.
-pub fn label_surfaces(depth: &[f32], width: usize, height: usize, step: f32) -> Vec<u32> {
+pub(super) fn label_surfaces(depth: &[f32], width: usize, height: usize, step: f32) -> Vec<u32> {
     label_4_connected(width, height, |i| !depth[i].is_nan(), |i, q| (depth[q] - depth[i]).abs() < step).0
 }
 

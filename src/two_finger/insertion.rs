@@ -20,7 +20,7 @@ use super::edges::{Edge, Side};
 
 /// The finger's footprint in samples of the rotated grid, at the smallest gap.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub struct FingerFootprint {
+pub(super) struct FingerFootprint {
     /// Columns from the edge's far-side reading outward: covers `clearance / 2 + finger_thickness`.
     pub span: usize,
     /// Rows on each side of the edge's row: `2 half_width + 1` rows cover `finger_width`.
@@ -29,19 +29,19 @@ pub struct FingerFootprint {
 
 /// Longer than any accepted image side (64 M pixels at least 8 high): sizes in samples are capped
 /// here, which changes nothing for any size that fits an image.
-pub const MAX_SAMPLES: f64 = (1u64 << 24) as f64;
+pub(super) const MAX_SAMPLES: f64 = (1u64 << 24) as f64;
 
 /// A size in samples, capped at [`MAX_SAMPLES`]: a near-zero depth reading or an absurd focal
 /// length makes `metres * focal / z` astronomically large, and sums of such sizes overflowed
 /// (found by examples/fuzz_inputs).
-pub fn samples(x: f64) -> usize {
+pub(super) fn samples(x: f64) -> usize {
     x.min(MAX_SAMPLES) as usize
 }
 
 impl FingerFootprint {
     /// The footprint of a finger `finger_width` x (`clearance / 2 + finger_thickness`) metres with
     /// samples `metres_per_sample` wide (take the nearest depth: more samples, conservative).
-    pub fn new(finger_width: f64, clearance: f64, finger_thickness: f64, metres_per_sample: f64) -> Self {
+    pub(super) fn new(finger_width: f64, clearance: f64, finger_thickness: f64, metres_per_sample: f64) -> Self {
         let span = samples(((clearance / 2.0 + finger_thickness) / metres_per_sample).ceil().max(1.0));
         let half_width = samples((finger_width / metres_per_sample / 2.0 - 0.5).ceil().max(0.0));
         FingerFootprint { span, half_width }
@@ -51,7 +51,7 @@ impl FingerFootprint {
     /// gap: its footprint's columns are all free. A footprint that would leave the grid (unknown
     /// space) is refused, since the reach stops at the grid's border.
     #[inline]
-    pub fn is_free(&self, reach: usize) -> bool {
+    pub(super) fn is_free(&self, reach: usize) -> bool {
         reach >= self.span
     }
 }
@@ -60,7 +60,7 @@ impl FingerFootprint {
 /// reading of the finger's rows deeper than `limit`. `vertical` is the vertical-only min of the
 /// obstacle map over the finger's rows ([`vertical_min`](super::window::vertical_min), `half_width`
 /// rows up and down). With `cap >= span` it also answers [`FingerFootprint::is_free`].
-pub fn reach(vertical: &[f32], width: usize, y: usize, edge: &Edge, limit: f32, cap: usize) -> usize {
+pub(super) fn reach(vertical: &[f32], width: usize, y: usize, edge: &Edge, limit: f32, cap: usize) -> usize {
     let row = &vertical[y * width..(y + 1) * width];
     let far = edge.far as usize;
     let mut n = 0;

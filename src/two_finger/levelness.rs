@@ -24,7 +24,7 @@ use super::pool::WorkingGrid;
 /// to the nearest sample) whose closing line runs at `angle` radians in the image (from +u toward
 /// +v); `half_span` metres either side along the fingers' width, at `focal` working samples per
 /// unit depth ratio (a length `l` at depth `z` spans `l * focal / z` samples).
-pub fn levelness(grid: &WorkingGrid, (i, j): (f64, f64), angle: f64, half_span: f64, focal: f64) -> f64 {
+pub(super) fn levelness(grid: &WorkingGrid, (i, j): (f64, f64), angle: f64, half_span: f64, focal: f64) -> f64 {
     // The sample nearest (x, y), and its depth (`NaN` off the grid or without a reading).
     let sample = |x: f64, y: f64| {
         let (x, y) = (x.round(), y.round());

@@ -13,14 +13,14 @@ use std::collections::HashMap;
 use std::f64::consts::PI;
 
 /// The difference between two line directions (radians), in [0, pi/2].
-pub fn line_angle_difference(a: f64, b: f64) -> f64 {
+pub(super) fn line_angle_difference(a: f64, b: f64) -> f64 {
     let d = (a - b).rem_euclid(PI);
     d.min(PI - d)
 }
 
 /// Merges `candidates` (`(position, angle)`, best first). Returns the kept indices, best first, each
 /// with the number of candidates it stands for (itself included).
-pub fn merge(candidates: &[([f64; 3], f64)], radius: f64, max_angle: f64) -> Vec<(usize, usize)> {
+pub(super) fn merge(candidates: &[([f64; 3], f64)], radius: f64, max_angle: f64) -> Vec<(usize, usize)> {
     if radius <= 0.0 {
         return (0..candidates.len()).map(|i| (i, 1)).collect();
     }

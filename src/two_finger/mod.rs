@@ -7,30 +7,30 @@
 //!    finger thickness and half its width, the edge search distances) and only that ROI is processed.
 //!    The full depth map is used inside it: floor and background are real geometry that fingers
 //!    collide with and that edges end on.
-//! 2. **Working grid** ([`pool`]). The ROI is min-pooled by the (real) factor that makes one sample
+//! 2. **Working grid** (`pool.rs`). The ROI is min-pooled by the (real) factor that makes one sample
 //!    `working_resolution` metres at the objects' median depth (factor 1 when a pixel is already
 //!    coarser). Nearest reading per block: obstacles never vanish. The cost then follows the
 //!    objects' size in metres, not the sensor's pixel count.
-//! 3. **Per direction** `k * angle_step` in [0, 180), in parallel ([`angle`]): rotate the grid ([`rotate`])
+//! 3. **Per direction** `k * angle_step` in [0, 180), in parallel (`angle.rs`): rotate the grid (`rotate.rs`)
 //!    (nearest neighbour: holes and discontinuities stay sharp) so the closing line is +x; horizontal
 //!    depth differences give left-finger edges (far -> near) and right-finger edges (near -> far) with
-//!    their settled top and bottom ([`edges`]); an edge is an insertion candidate when its near side
+//!    their settled top and bottom (`edges.rs`); an edge is an insertion candidate when its near side
 //!    is an object, it is at least `min_convex_height` tall, and a finger lowered to
 //!    `z_top + insertion_depth` beside it hits no reading (a sliding min over the finger's rows,
-//!    [`window`], leaves a short walk along the row per edge, [`insertion`]); its contact edge's
+//!    `window.rs`, leaves a short walk along the row per edge, `insertion.rs`); its contact edge's
 //!    linearity over the finger width is measured, and an edge more oblique to the closing line than
-//!    `max_contact_angle_deg` is dropped (the finger would push the object out sideways) ([`score`]);
-//!    left and right candidates on one row pair up into grasps ([`pairing`]).
+//!    `max_contact_angle_deg` is dropped (the finger would push the object out sideways) (`score.rs`);
+//!    left and right candidates on one row pair up into grasps (`pairing.rs`).
 //! 4. **Priority ordering.** Each candidate's normalised proximity (nearness of its top to the camera
 //!    among the frame's candidates), convex height (1 from twice the insertion depth up), linearity
 //!    the exposure of the surface it grips (how much of that surface's outline is not under
-//!    something nearer, also across the sensor's shadows, [`exposure`]: not the paper's, it keeps
+//!    something nearer, also across the sensor's shadows, `exposure.rs`: not the paper's, it keeps
 //!    pinned objects down the list) and
 //!    its centrality on that surface (near the middle: a long object gripped at one end swings out;
-//!    not the paper's either) and the levelness of its top across the fingers ([`levelness`]: a
+//!    not the paper's either) and the levelness of its top across the fingers (`levelness.rs`: a
 //!    long object tilted up a wall or across another slips out; ours too) make a weighted mean, the
 //!    score; candidates within `merge_radius` and `merge_angle_deg` of a better one merge into it
-//!    ([`merge`]); the rest are ranked by score.
+//!    (`merge.rs`); the rest are ranked by score.
 //!
 //! 5. **The whole hand** (`body.rs`): a ranked grasp whose gripper body or robot flange (the
 //!    [`TwoFingerHand`](crate::hand::TwoFingerHand) behind the fingers) would meet a reading on the
@@ -42,7 +42,7 @@
 //! image; `position` = that pixel deprojected at the finger-tip depth `z_tip`, where the fingers
 //! close: the paper's `min(min(z_top_L, z_top_R) + insertion_depth, min(z_bottom_L, z_bottom_R))`,
 //! lowered where both fingers' footprints are free by up to `extra_insertion_depth` (to
-//! `tip_clearance` above what lies under them; see [`pairing`]) so that round objects are gripped
+//! `tip_clearance` above what lies under them; see `pairing.rs`) so that round objects are gripped
 //! at their widest, not above it (pairs whose tips stay less than `min_insertion_ratio` object widths
 //! below their top are dropped: a round object squeezes out upward); `z_top` =
 //! `max(z_top_L, z_top_R)`, the top of the convex portion both fingers grip; `angle` = the closing
@@ -52,19 +52,21 @@
 //!
 //! Assumes square pixels (fx close to fy): the rotation is done in pixel space.
 
-pub mod angle;
+// The stages are private: the crate's users call `detect` with `TwoFingerParams` (re-exported
+// below with the stage types a detection holds).
+mod angle;
 mod body;
-pub mod edges;
-pub mod exposure;
-pub mod insertion;
-pub mod levelness;
-pub mod merge;
-pub mod pairing;
-pub mod params;
-pub mod pool;
-pub mod rotate;
-pub mod score;
-pub mod window;
+mod edges;
+mod exposure;
+mod insertion;
+mod levelness;
+mod merge;
+mod pairing;
+mod params;
+mod pool;
+mod rotate;
+mod score;
+mod window;
 
 pub use angle::AngleStats;
 pub use params::TwoFingerParams;

@@ -30,7 +30,7 @@ use super::params::TwoFingerParams;
 
 /// A one-finger insertion candidate: an edge that passed the interference check.
 #[derive(Clone, Copy, Debug)]
-pub struct SideCandidate {
+pub(super) struct SideCandidate {
     /// The edge.
     pub edge: Edge,
     /// Linearity of its contact edge over the finger width, in [0, 1].
@@ -41,7 +41,7 @@ pub struct SideCandidate {
 
 /// A grasp candidate in rotated-grid coordinates.
 #[derive(Clone, Copy, Debug, PartialEq)]
-pub struct Pair {
+pub(super) struct Pair {
     /// Row of the rotated grid.
     pub row: u32,
     /// Left contact column (sub-sample).
@@ -64,7 +64,7 @@ pub struct Pair {
 
 /// Fixed quantities of the pairing for one frame.
 #[derive(Clone, Copy, Debug)]
-pub struct PairConfig {
+pub(super) struct PairConfig {
     /// Working-grid focal length (samples per metre at 1 m depth): `width_m = samples * z / focal`.
     pub focal: f64,
     /// Upper bound on a pair's span in samples (the widest opening at the nearest depth).
@@ -73,7 +73,7 @@ pub struct PairConfig {
 
 /// Counts of one row's (or one angle's) pairing.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
-pub struct PairCounts {
+pub(super) struct PairCounts {
     /// Pairs that pass every geometric test before the opening is snapped.
     pub formed: usize,
     /// Pairs kept after snapping and the check at the snapped opening.
@@ -82,7 +82,7 @@ pub struct PairCounts {
 
 /// One row of the rotated maps, as pairing reads it.
 #[derive(Clone, Copy, Debug)]
-pub struct RowMaps<'a> {
+pub(super) struct RowMaps<'a> {
     /// Depth (metres, `NaN` = no reading).
     pub depth: &'a [f32],
     /// Object mask.
@@ -95,7 +95,7 @@ pub struct RowMaps<'a> {
 
 /// Pairs row `y`'s candidates (each list in increasing contact column), appending to `out`.
 #[allow(clippy::too_many_arguments)]
-pub fn pair_row(
+pub(super) fn pair_row(
     y: usize,
     row: RowMaps,
     lefts: &[SideCandidate],

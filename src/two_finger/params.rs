@@ -95,7 +95,7 @@ pub struct TwoFingerParams {
     /// would rank a near noisy spike first.
     pub weight_linearity: f64,
     /// Weight of the gripped surface's exposure in the score (see
-    /// [`exposure`](super::exposure)): an object with another lying on it is pinned. Default 2: once
+    /// `exposure.rs`): an object with another lying on it is pinned. Default 2: once
     /// the exposure looked across the sensor's shadows (the hole a structured-light sensor leaves
     /// beside an object lying on another; before, the lower object never saw the upper one), top-1 on
     /// simulated piles (three sets of 80 scenes, seeds 100/200/300) went banana 218 -> 224 of 240
@@ -103,11 +103,11 @@ pub struct TwoFingerParams {
     /// 0 = not measured.
     pub weight_exposure: f64,
     /// Weight of the grasp's centrality on the gripped surface (see
-    /// [`exposure`](super::exposure)): a long object gripped near one end swings out of the fingers.
+    /// `exposure.rs`): a long object gripped near one end swings out of the fingers.
     /// Default 1.
     pub weight_centrality: f64,
     /// Weight of the gripped top's levelness across the fingers (see
-    /// [`levelness`](super::levelness)): a long object tilted up a wall or across another slips or
+    /// `levelness.rs`): a long object tilted up a wall or across another slips or
     /// turns out of the grip. Default 1: on simulated bananas (two sets of 80 scenes, seeds 100 and
     /// 200) top-1 went 136 -> 145 of 160 (`slip` 15 -> 5), nuggets 129 -> 127, potatoes 136 -> 138,
     /// cables 146 -> 145; 0 = not measured (the paper's metrics and ours above only).

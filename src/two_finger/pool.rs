@@ -20,7 +20,7 @@ use crate::depth::{DepthMap, Mask};
 
 /// The ROI of the depth map, min-pooled by a factor `scale >= 1`.
 #[derive(Clone, Debug)]
-pub struct WorkingGrid {
+pub(super) struct WorkingGrid {
     /// Pooling factor (original pixels per working pixel along each axis, >= 1).
     pub scale: f64,
     /// Original column of the ROI's first pixel.
@@ -47,7 +47,12 @@ impl WorkingGrid {
     /// Pools `depth` inside `roi = (u0, v0, u1, v1)` (inclusive-exclusive, original pixels, not
     /// empty) by `scale` (values below 1 count as 1). `objects` = which pixels are objects (`None`:
     /// every pixel with a reading).
-    pub fn pool(depth: &DepthMap, objects: Option<&Mask>, roi: (usize, usize, usize, usize), scale: f64) -> Self {
+    pub(super) fn pool(
+        depth: &DepthMap,
+        objects: Option<&Mask>,
+        roi: (usize, usize, usize, usize),
+        scale: f64,
+    ) -> Self {
         let (u0, v0, u1, v1) = roi;
         let scale = if scale.is_finite() { scale.max(1.0) } else { 1.0 };
         // Column -> block, once: the inner loop is then a lookup, not a division per pixel.
@@ -86,13 +91,14 @@ impl WorkingGrid {
     }
 
     /// Original-image pixel coordinates of working coordinates (sub-pixel).
-    pub fn to_original(&self, i: f64, j: f64) -> (f64, f64) {
+    pub(super) fn to_original(&self, i: f64, j: f64) -> (f64, f64) {
         let s = self.scale;
         (self.u0 as f64 + (i + 0.5) * s - 0.5, self.v0 as f64 + (j + 0.5) * s - 0.5)
     }
 
     /// Working coordinates of original-image pixel coordinates (the inverse of [`Self::to_original`]).
-    pub fn from_original(&self, u: f64, v: f64) -> (f64, f64) {
+    #[allow(clippy::wrong_self_convention)] // the inverse of `to_original`, not a constructor
+    pub(super) fn from_original(&self, u: f64, v: f64) -> (f64, f64) {
         let s = self.scale;
         ((u - self.u0 as f64 + 0.5) / s - 0.5, (v - self.v0 as f64 + 0.5) / s - 0.5)
     }

@@ -16,9 +16,7 @@ use super::pool::WorkingGrid;
 /// The rotation of a `src_width x src_height` grid by `theta`, onto a grid just large enough to hold
 /// all of it plus a one-sample border.
 #[derive(Clone, Copy, Debug)]
-pub struct Rotation {
-    /// The closing direction (radians, +u toward +v) that becomes +x.
-    pub theta: f64,
+pub(super) struct Rotation {
     cos: f64,
     sin: f64,
     src_width: usize,
@@ -31,7 +29,7 @@ pub struct Rotation {
 
 impl Rotation {
     /// The rotated grid for direction `theta` of a source grid.
-    pub fn new(theta: f64, src_width: usize, src_height: usize) -> Self {
+    pub(super) fn new(theta: f64, src_width: usize, src_height: usize) -> Self {
         let (sin, cos) = theta.sin_cos();
         // Snap tiny values so that 0 and 90 degrees give exact axis-aligned copies.
         let (sin, cos) = (snap(sin), snap(cos));
@@ -40,7 +38,7 @@ impl Rotation {
         // finger footprint reaching past the ROI (an object at the image border) always collides.
         let width = ((cos.abs() * w + sin.abs() * h) - 1e-9).ceil().max(1.0) as usize + 2;
         let height = ((sin.abs() * w + cos.abs() * h) - 1e-9).ceil().max(1.0) as usize + 2;
-        Rotation { theta, cos, sin, src_width, src_height, width, height }
+        Rotation { cos, sin, src_width, src_height, width, height }
     }
 
     fn centres(&self) -> (f64, f64, f64, f64) {
@@ -54,15 +52,17 @@ impl Rotation {
 
     /// Source (working-grid) coordinates of rotated coordinates (x, y).
     #[inline]
-    pub fn to_source(&self, x: f64, y: f64) -> (f64, f64) {
+    pub(super) fn to_source(self, x: f64, y: f64) -> (f64, f64) {
         let (cu, cv, cx, cy) = self.centres();
         let (dx, dy) = (x - cx, y - cy);
         (cu + dx * self.cos - dy * self.sin, cv + dx * self.sin + dy * self.cos)
     }
 
-    /// Rotated coordinates of source coordinates (the inverse of [`Self::to_source`]).
-    #[inline]
-    pub fn from_source(&self, u: f64, v: f64) -> (f64, f64) {
+    /// Rotated coordinates of source coordinates (the inverse of [`Self::to_source`]); only the
+    /// tests map this way.
+    #[cfg(test)]
+    #[allow(clippy::wrong_self_convention)] // the inverse of `to_source`, not a constructor
+    pub(super) fn from_source(self, u: f64, v: f64) -> (f64, f64) {
         let (cu, cv, cx, cy) = self.centres();
         let (du, dv) = (u - cu, v - cv);
         (cx + du * self.cos + dv * self.sin, cy - du * self.sin + dv * self.cos)
@@ -75,7 +75,13 @@ impl Rotation {
     /// Source coordinates walk each row in 32.32 fixed point (the nearest source sample is then a
     /// shift, not a float `floor`, which is a library call on baseline x86-64), and the run of the
     /// row that falls inside the source is solved for exactly, so the inner loop has no test.
-    pub fn fill(&self, grid: &WorkingGrid, depth: &mut Vec<f32>, obstacle: &mut Vec<f32>, object: &mut Vec<bool>) {
+    pub(super) fn fill(
+        &self,
+        grid: &WorkingGrid,
+        depth: &mut Vec<f32>,
+        obstacle: &mut Vec<f32>,
+        object: &mut Vec<bool>,
+    ) {
         let n = self.width * self.height;
         depth.clear();
         depth.resize(n, f32::NAN);

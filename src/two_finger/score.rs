@@ -21,7 +21,7 @@ use super::edges::{row_edges, Edge, EdgeConfig, Side};
 /// Edges of every row of a rotated map, flat, with the offsets of each row's first edge. Within a row
 /// the edges (runs that share at most an end sample) are in increasing x and so in increasing contact.
 #[derive(Clone, Debug, Default)]
-pub struct RowEdges {
+pub(super) struct RowEdges {
     /// All edges, row after row, each row's in increasing x.
     pub edges: Vec<Edge>,
     /// `contacts[i] = edges[i].contact()`, kept beside them: the linearity search bisects and scans
@@ -33,7 +33,7 @@ pub struct RowEdges {
 
 impl RowEdges {
     /// Empties the list, keeping the allocation.
-    pub fn clear(&mut self) {
+    pub(super) fn clear(&mut self) {
         self.edges.clear();
         self.contacts.clear();
         self.offsets.clear();
@@ -41,12 +41,12 @@ impl RowEdges {
     }
 
     /// Appends the next row without edges (a row nothing will look at).
-    pub fn push_empty_row(&mut self) {
+    pub(super) fn push_empty_row(&mut self) {
         self.offsets.push(self.edges.len());
     }
 
     /// Appends the next row: its edges ([`row_edges`]) and their contacts.
-    pub fn push_row(&mut self, row: &[f32], cfg: &EdgeConfig) {
+    pub(super) fn push_row(&mut self, row: &[f32], cfg: &EdgeConfig) {
         let start = self.edges.len();
         row_edges(row, cfg, &mut self.edges);
         self.contacts.extend(self.edges[start..].iter().map(Edge::contact));
@@ -54,19 +54,19 @@ impl RowEdges {
     }
 
     /// Number of rows recorded.
-    pub fn rows(&self) -> usize {
+    pub(super) fn rows(&self) -> usize {
         self.offsets.len() - 1
     }
 
     /// Row y's edges.
-    pub fn row(&self, y: usize) -> &[Edge] {
+    pub(super) fn row(&self, y: usize) -> &[Edge] {
         &self.edges[self.offsets[y]..self.offsets[y + 1]]
     }
 }
 
 /// What [`side_linearity`] measured of one side's contact edge over the finger's rows.
 #[derive(Clone, Copy, Debug, PartialEq)]
-pub struct SideFit {
+pub(super) struct SideFit {
     /// Linearity in [0, 1] (see the module docs).
     pub linearity: f32,
     /// The outermost far column of the edge over the finger's rows: a finger as wide as those rows
@@ -83,7 +83,7 @@ pub struct SideFit {
 /// `half_width` = the finger's rows on each side of row `y`; `search` = how far (samples) from the
 /// contact a neighbouring row's edge may be to count as the same edge; `metres_per_sample` converts
 /// the residual; `tolerance` is the residual (metres) at which straightness is 1/2.
-pub fn side_linearity(
+pub(super) fn side_linearity(
     rows: &RowEdges,
     y: usize,
     edge: &Edge,
@@ -145,7 +145,7 @@ pub fn side_linearity(
 
 /// The pair's linearity from its two sides': their geometric mean.
 #[inline]
-pub fn pair_linearity(left: f32, right: f32) -> f32 {
+pub(super) fn pair_linearity(left: f32, right: f32) -> f32 {
     (left * right).max(0.0).sqrt()
 }
 
@@ -155,7 +155,7 @@ pub fn pair_linearity(left: f32, right: f32) -> f32 {
 /// because one very tall edge (a bin wall, a flying pixel) would otherwise flatten every other
 /// candidate's height part.
 #[derive(Clone, Copy, Debug)]
-pub struct Normaliser {
+pub(super) struct Normaliser {
     z_near: f64,
     z_far: f64,
     height_scale: f64,
@@ -163,7 +163,7 @@ pub struct Normaliser {
 
 impl Normaliser {
     /// From the candidates' tops `z_top` and the height that scores 1 (> 0).
-    pub fn new(z_tops: impl Iterator<Item = f64>, height_scale: f64) -> Self {
+    pub(super) fn new(z_tops: impl Iterator<Item = f64>, height_scale: f64) -> Self {
         let mut n = Normaliser { z_near: f64::INFINITY, z_far: f64::NEG_INFINITY, height_scale };
         for z in z_tops {
             n.z_near = n.z_near.min(z);
@@ -173,7 +173,7 @@ impl Normaliser {
     }
 
     /// Proximity in [0, 1].
-    pub fn proximity(&self, z_top: f64) -> f64 {
+    pub(super) fn proximity(&self, z_top: f64) -> f64 {
         let span = self.z_far - self.z_near;
         if span > 1e-9 {
             ((self.z_far - z_top) / span).clamp(0.0, 1.0)
@@ -183,13 +183,13 @@ impl Normaliser {
     }
 
     /// Convex height in [0, 1].
-    pub fn height(&self, convex_height: f64) -> f64 {
+    pub(super) fn height(&self, convex_height: f64) -> f64 {
         (convex_height / self.height_scale).clamp(0.0, 1.0)
     }
 }
 
 /// The weighted mean of the normalised parts (weights >= 0, not all zero: checked by validation).
-pub fn weighted_score<const N: usize>(parts: [f64; N], weights: [f64; N]) -> f64 {
+pub(super) fn weighted_score<const N: usize>(parts: [f64; N], weights: [f64; N]) -> f64 {
     let total: f64 = weights.iter().sum();
     parts.iter().zip(&weights).map(|(p, w)| p * w).sum::<f64>() / total
 }

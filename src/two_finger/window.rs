@@ -20,7 +20,7 @@
 
 /// Reusable buffers for [`vertical_min`], so that repeated calls do not allocate.
 #[derive(Clone, Debug, Default)]
-pub struct MinScratch {
+pub(super) struct MinScratch {
     g: Vec<f32>,
     h: Vec<f32>,
 }
@@ -28,7 +28,7 @@ pub struct MinScratch {
 /// `dst[y * width + x]` = the minimum reading of `src` in column x over rows `y - up ..= y + down`
 /// (clipped to the image); `NaN` readings are ignored and a window with none gives `+inf`. `src` is
 /// `width x height`, row-major; `dst` is resized to match.
-pub fn vertical_min(
+pub(super) fn vertical_min(
     src: &[f32],
     width: usize,
     height: usize,
@@ -100,7 +100,7 @@ pub fn vertical_min(
 /// [`vertical_min`] on the listed `rows` only (each `< height`): those rows of `dst` hold the same
 /// values, the others `+inf`. Each listed row costs `up + down + 1` row reads, so when few rows are
 /// asked for (a frame whose edges are few: a floor, a lid) this is cheaper than the whole map.
-pub fn vertical_min_rows(
+pub(super) fn vertical_min_rows(
     src: &[f32],
     width: usize,
     height: usize,

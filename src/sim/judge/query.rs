@@ -54,7 +54,7 @@ pub(crate) struct Touch {
 }
 
 impl<'a> SceneQuery<'a> {
-    pub fn new(scene: &'a Scene) -> SceneQuery<'a> {
+    pub(crate) fn new(scene: &'a Scene) -> SceneQuery<'a> {
         let aabbs = scene.bodies.iter().map(|b| b.shape.compute_aabb(&b.pose)).collect();
         let parts = scene.bodies.iter().map(|b| sweep::convex_parts(b.shape.as_ref(), &b.pose)).collect();
         let hull_planes = scene.bodies.iter().map(|_| OnceCell::new()).collect();
@@ -62,13 +62,13 @@ impl<'a> SceneQuery<'a> {
     }
 
     /// The body at `index`.
-    pub fn body(&self, index: usize) -> &Body {
+    pub(crate) fn body(&self, index: usize) -> &Body {
         &self.scene.bodies[index]
     }
 
     /// The first body a ray from `origin` along the unit `dir` meets within `max_dist` (solid bodies: a
     /// ray starting inside a body hits it at 0).
-    pub fn cast_ray(&self, origin: Vector, dir: Vector, max_dist: f32) -> Option<Hit> {
+    pub(crate) fn cast_ray(&self, origin: Vector, dir: Vector, max_dist: f32) -> Option<Hit> {
         let ray = Ray::new(origin, dir);
         let mut best: Option<Hit> = None;
         for (i, body) in self.scene.bodies.iter().enumerate() {
@@ -93,14 +93,14 @@ impl<'a> SceneQuery<'a> {
     }
 
     /// The world-frame bounding box of body `index`.
-    pub fn aabb(&self, index: usize) -> &Aabb {
+    pub(crate) fn aabb(&self, index: usize) -> &Aabb {
         &self.aabbs[index]
     }
 
     /// The first body that `shape` at `pose`, translated along the unit `dir`, meets within
     /// `max_dist`, skipping the bodies for which `skip(index)` is true. A shape that already overlaps a
     /// body hits it at 0.
-    pub fn cast_shape(
+    pub(crate) fn cast_shape(
         &self,
         shape: &dyn Shape,
         pose: &Pose,
@@ -164,7 +164,7 @@ impl<'a> SceneQuery<'a> {
 
     /// Whether `shape` at `pose` overlaps any body (other than the skipped ones); returns the first.
     /// Touching counts as overlapping.
-    pub fn overlapping(&self, shape: &dyn Shape, pose: &Pose, skip: impl Fn(usize) -> bool) -> Option<usize> {
+    pub(crate) fn overlapping(&self, shape: &dyn Shape, pose: &Pose, skip: impl Fn(usize) -> bool) -> Option<usize> {
         let aabb = shape.compute_aabb(pose);
         let parts = sweep::convex_parts(shape, pose);
         self.scene.bodies.iter().enumerate().position(|(i, body)| {
@@ -179,7 +179,7 @@ impl<'a> SceneQuery<'a> {
 
     /// Bodies `i` and `j` when their surfaces are at most `touch` apart (or overlap): body `i`'s
     /// point nearest `j` and the direction toward `j`.
-    pub fn touching(&self, i: usize, j: usize, touch: f32) -> Option<Touch> {
+    pub(crate) fn touching(&self, i: usize, j: usize, touch: f32) -> Option<Touch> {
         if !self.aabbs[i].loosened(touch).intersects(&self.aabbs[j]) {
             return None;
         }

@@ -164,7 +164,7 @@ pub(crate) struct BudgetUse {
 
 impl BudgetUse {
     /// Whether the pad holds.
-    pub fn holds(&self) -> bool {
+    pub(super) fn holds(&self) -> bool {
         self.translation + self.torsion <= 1.0
     }
 }
