@@ -6,11 +6,9 @@ use std::path::PathBuf;
 
 use grasptune::objective::{EvalOptions, HandParams};
 use grasptune::sim::{Cell, ObjectKind};
-use grasptune::tuning::run::CLEARING_PILES;
-use grasptune::tuning::study::{check_jobs, check_trials};
 use grasptune::tuning::{
-    new_study, part_studies, racing_config, run_tune, write_summary_csv, PlannedStudy, SceneSource, SharedStudy,
-    TrialObjective, TuneOptions,
+    check_jobs, check_trials, new_study, part_studies, racing_config, run_tune, write_summary_csv, PlannedStudy,
+    SceneSource, SharedStudy, TrialObjective, TuneOptions, CLEARING_PILES,
 };
 use grasptune_tuner::{
     sampler_by_name, Budget, FinishedTrial, ParamValue as TunerValue, Params, Sampler, TrialState, TunerError,

@@ -64,7 +64,7 @@ mod tests {
 
     #[test]
     fn tuning_fields_become_flags() {
-        let e = named_by_flags(grasptune::tuning::study::check_trials(0).unwrap_err());
+        let e = named_by_flags(grasptune::tuning::check_trials(0).unwrap_err());
         assert_eq!(e.to_string(), "parameter `--trials`: must be in 1..=100000, got 0");
         let e = named_by_flags(Error::param("tune.grace_secs", "must exceed the heartbeat interval"));
         assert_eq!(e.to_string(), "parameter `--grace-period`: must exceed the heartbeat interval");

@@ -8,7 +8,7 @@ use std::sync::{Arc, Mutex};
 use clap::{Args, ValueEnum};
 use grasptune::objective::{EvalOptions, Objective};
 use grasptune::sim::{Hand, ObjectKind};
-use grasptune::tuning::run::CLEARING_PILES;
+use grasptune::tuning::CLEARING_PILES;
 use grasptune::tuning::{
     part_studies, run_tune_worker, write_summary_csv, PlannedStudy, TuneOptions, TuneProgress, TuneSummary,
 };

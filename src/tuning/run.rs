@@ -16,20 +16,17 @@ use grasptune_tuner::{
     sampler_by_name, sign_test_p_value, write_trials_csv, Budget, CsvObserver, TrialState, TunerError,
 };
 
-pub use super::export::CONFIRMATION_OBSERVATIONS;
 use super::export::{choose_exported, paired_counts};
 use super::hand::HandOps;
 use super::options::validate;
-pub use super::options::{TuneOptions, CLEARING_PILES};
+use super::options::TuneOptions;
 use super::progress::CallbackObserver;
-pub use super::progress::{ProgressFn, TuneProgress};
+use super::progress::{ProgressFn, TuneProgress};
 use super::report::{write_config, write_plots, Provenance};
-pub use super::report::{write_summary_csv, TuneSummary};
+use super::report::{write_summary_csv, TuneSummary};
 use super::scenes::{build_scenes, SceneSet, SceneSource};
 use super::split::{split3, subset};
 use super::study::{new_study, racing_config};
-// The objective adapter was first written here; its old path keeps working.
-pub use super::trial::trial_scene_score;
 use super::trial::TrialObjective;
 use crate::config::Config;
 use crate::error::{Error, Result};

@@ -163,7 +163,7 @@ pub fn build_scenes(
 
 /// The [`scene_seed`] stream that draws a part's pile size (streams 0 and 1 seed the pile and its
 /// first frame, 2 its re-observations).
-pub const PILE_SIZE_STREAM: u64 = 3;
+pub(crate) const PILE_SIZE_STREAM: u64 = 3;
 
 /// The [`scene_seed`] stream of re-observations (streams 0 and 1 seed a scene's pile and first frame).
 const REOBSERVATION_STREAM: u64 = 2;

@@ -1,12 +1,11 @@
 //! The study of a tuning run, set up in one place for `grasptune tune` ([`super::run`]) and the
 //! Python `Evaluator.tune`: the hand's search space, maximised, seeded, with the chosen sampler and
 //! (warm start) the base parameters as trial 0; and the bounds on its budget and parallelism. The
-//! objective it races on is [`super::trial`]'s, re-exported here where callers have found it.
+//! objective it races on is `trial.rs`'s.
 
 use grasptune_tuner::{Direction, RacingConfig, Sampler, SearchSpace, Study};
 
 use super::space::{as_tuner_params, search_space};
-pub use super::trial::{apply_trial, TrialObjective};
 use crate::error::{Error, Result};
 use crate::objective::HandParams;
 
@@ -33,7 +32,7 @@ pub fn check_jobs(jobs: usize) -> Result<()> {
 }
 
 /// The tuner's search space of `base`'s estimator (every searchable parameter, none pinned).
-pub fn hand_search_space(base: &HandParams) -> Result<SearchSpace> {
+pub(super) fn hand_search_space(base: &HandParams) -> Result<SearchSpace> {
     match base {
         HandParams::TwoFinger(_) => search_space::<crate::two_finger::TwoFingerParams>(&[]),
         HandParams::Suction(_) => search_space::<crate::suction::SuctionParams>(&[]),
@@ -72,6 +71,7 @@ mod tests {
     use crate::config::Config;
     use crate::objective::EvalOptions;
     use crate::sim::Hand;
+    use crate::tuning::trial::{apply_trial, TrialObjective};
     use crate::tuning::{build_scenes, SceneSource};
     use grasptune_tuner::SceneObjective;
 

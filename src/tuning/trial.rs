@@ -30,7 +30,7 @@ pub fn trial_scene_score(params: &HandParams, scene: &EvalScene, eval: &EvalOpti
 }
 
 /// `base` with a trial's parameters set by name.
-pub fn apply_trial(base: &HandParams, params: &Params) -> Result<HandParams> {
+pub(super) fn apply_trial(base: &HandParams, params: &Params) -> Result<HandParams> {
     Ok(match base {
         HandParams::TwoFinger(p) => HandParams::TwoFinger(apply(p, params)?),
         HandParams::Suction(p) => HandParams::Suction(apply(p, params)?),

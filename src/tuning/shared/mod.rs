@@ -2,9 +2,9 @@
 //! [`grasptune_tuner::SharedStorage`], PostgreSQL in Optuna's schema (cargo feature `postgres`,
 //! on by default), and how a run names its study. See `docs/distributed.md`.
 
-pub mod optuna;
+pub(super) mod optuna;
 #[cfg(feature = "postgres")]
-pub mod postgres;
+pub(super) mod postgres;
 
 use std::time::Duration;
 

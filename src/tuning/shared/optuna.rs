@@ -12,7 +12,7 @@ use serde_json::{json, Value};
 use crate::error::{Error, Result};
 
 /// The `distribution_json` of `spec`, as Optuna 5 writes it.
-pub fn distribution_json(spec: &ParamSpec) -> Value {
+pub(crate) fn distribution_json(spec: &ParamSpec) -> Value {
     match &spec.domain {
         Domain::Float { low, high, log } => json!({
             "name": "FloatDistribution",
@@ -34,7 +34,7 @@ pub fn distribution_json(spec: &ParamSpec) -> Value {
 }
 
 /// `value` of `spec` in Optuna's internal representation.
-pub fn internal_value(spec: &ParamSpec, value: &ParamValue) -> Result<f64> {
+pub(crate) fn internal_value(spec: &ParamSpec, value: &ParamValue) -> Result<f64> {
     let wrong = || Error::param(&spec.name, format!("value {value} does not fit its domain"));
     match (&spec.domain, value) {
         (Domain::Float { .. }, ParamValue::Float(x)) => Ok(*x),
@@ -48,7 +48,7 @@ pub fn internal_value(spec: &ParamSpec, value: &ParamValue) -> Result<f64> {
 }
 
 /// A parameter's value from its row (`distribution_json`, internal value), whoever wrote it.
-pub fn external_value(name: &str, distribution_json: &str, internal: f64) -> Result<ParamValue> {
+pub(crate) fn external_value(name: &str, distribution_json: &str, internal: f64) -> Result<ParamValue> {
     let bad = |why: String| Error::param(name, why);
     let d: Value =
         serde_json::from_str(distribution_json).map_err(|e| bad(format!("unreadable distribution_json ({e})")))?;
@@ -74,7 +74,7 @@ pub fn external_value(name: &str, distribution_json: &str, internal: f64) -> Res
 }
 
 /// A JSON value (of `fixed_params`, or a categorical choice) as a parameter value.
-pub fn value_from_json(v: &Value) -> Option<ParamValue> {
+pub(crate) fn value_from_json(v: &Value) -> Option<ParamValue> {
     match v {
         Value::String(s) => Some(ParamValue::Cat(s.clone())),
         Value::Number(n) => n.as_i64().map(ParamValue::Int).or_else(|| n.as_f64().map(ParamValue::Float)),
@@ -83,7 +83,7 @@ pub fn value_from_json(v: &Value) -> Option<ParamValue> {
 }
 
 /// A parameter value as JSON (its external representation).
-pub fn external_json(v: &ParamValue) -> Value {
+pub(crate) fn external_json(v: &ParamValue) -> Value {
     match v {
         ParamValue::Int(x) => json!(x),
         ParamValue::Float(x) => json!(x),
@@ -94,7 +94,7 @@ pub fn external_json(v: &ParamValue) -> Value {
 /// A `fixed_params` object (Optuna's `enqueue_trial`) read over `space`: every searched
 /// parameter must be present; a float given as an integer (`{"x": 1}`) is read as a float, and
 /// fixed parameters take the space's value.
-pub fn params_from_fixed(space: &SearchSpace, fixed: &Value) -> Result<Params> {
+pub(crate) fn params_from_fixed(space: &SearchSpace, fixed: &Value) -> Result<Params> {
     let obj = fixed.as_object().ok_or_else(|| Error::Usage("fixed_params is not a JSON object".into()))?;
     let mut p = Params::new();
     for spec in space.params() {
@@ -119,7 +119,7 @@ pub fn params_from_fixed(space: &SearchSpace, fixed: &Value) -> Result<Params> {
 }
 
 /// `params` as a `fixed_params` object.
-pub fn params_to_fixed(params: &Params) -> Value {
+pub(crate) fn params_to_fixed(params: &Params) -> Value {
     Value::Object(params.iter().map(|(k, v)| (k.to_string(), external_json(v))).collect())
 }
 

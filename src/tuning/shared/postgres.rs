@@ -39,7 +39,7 @@ use serde_json::{json, Value};
 use super::optuna::{distribution_json, external_value, internal_value, params_from_fixed, params_to_fixed};
 
 /// The alembic revision of the schema this build reads and writes (Optuna 5.x).
-pub const SCHEMA_VERSION: &str = "v3.2.0.a";
+pub(crate) const SCHEMA_VERSION: &str = "v3.2.0.a";
 
 /// The schema, created in an empty database by the first worker.
 const SCHEMA_SQL: &str = include_str!("optuna_schema.sql");
@@ -50,7 +50,7 @@ const SETUP_LOCK: i64 = 0x6772_6173_7074_756e;
 
 /// Where and how to reach a shared study.
 #[derive(Clone, Debug, PartialEq)]
-pub struct PgSettings {
+pub(crate) struct PgSettings {
     /// `postgresql://USER[:PASSWORD]@HOST[:PORT]/DB` (`postgresql+psycopg://` as SQLAlchemy spells
     /// it is accepted too).
     pub url: String,
@@ -65,7 +65,7 @@ pub struct PgSettings {
 }
 
 /// A study in a PostgreSQL database, as one worker sees it.
-pub struct PgStorage {
+pub(crate) struct PgStorage {
     settings: PgSettings,
     /// The URL without password, for messages.
     shown: String,
@@ -117,7 +117,7 @@ fn transient(e: &postgres::Error) -> bool {
 
 /// The URL with `postgresql://`, the driver suffix of SQLAlchemy URLs dropped; an error for
 /// anything else.
-pub fn normalise_url(url: &str) -> std::result::Result<String, String> {
+pub(crate) fn normalise_url(url: &str) -> std::result::Result<String, String> {
     let (scheme, rest) = url.split_once("://").ok_or_else(|| format!("`{url}` is not a URL"))?;
     let base = scheme.split('+').next().unwrap_or("");
     if base != "postgresql" && base != "postgres" {
@@ -144,7 +144,7 @@ fn hide_password(url: &str) -> String {
 impl PgStorage {
     /// A worker's handle on study `settings.study` over `space`; `run` describes what the scores
     /// depend on. Connects lazily (the first step connects, with the same retries as any).
-    pub fn new(settings: PgSettings, space: SearchSpace, run: Value) -> grasptune_tuner::Result<Self> {
+    pub(crate) fn new(settings: PgSettings, space: SearchSpace, run: Value) -> grasptune_tuner::Result<Self> {
         let url = normalise_url(&settings.url).map_err(storage_err)?;
         let shown = hide_password(&url);
         if settings.study.is_empty() || settings.study.len() > 512 {
