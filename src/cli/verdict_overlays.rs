@@ -6,7 +6,7 @@ use std::path::Path;
 
 use grasptune::depth::{write_depth_npy, Mask};
 use grasptune::fsutil::write_atomic;
-use grasptune::objective::workspace::bin_workspace;
+use grasptune::objective::bin_workspace;
 use grasptune::objective::{judge_candidate, EvalOptions, EvalScene, HandParams};
 use grasptune::report::overlay::{annotate, save_png, suction_overlay, two_finger_overlay, FingerShape};
 use grasptune::sim::episode::{Candidate, NoGraspView, TryView};

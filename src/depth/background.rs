@@ -19,12 +19,12 @@ use rayon::prelude::*;
 use super::map::{DepthMap, Mask};
 
 /// Half-size (pixels) of the window searched for background readings around a background hole.
-pub const HOLE_RADIUS: usize = 5;
+pub(super) const HOLE_RADIUS: usize = 5;
 
 /// Foreground pixels of `frame` against `background` (same size, checked by the caller);
 /// `holes_are_objects`: where the background has no reading within [`HOLE_RADIUS`], the pixel is
 /// foreground (else background, the default).
-pub fn foreground(frame: &DepthMap, background: &DepthMap, threshold: f32, holes_are_objects: bool) -> Mask {
+pub(super) fn foreground(frame: &DepthMap, background: &DepthMap, threshold: f32, holes_are_objects: bool) -> Mask {
     let (w, h) = (frame.width(), frame.height());
     let needs_fill = frame.data().iter().zip(background.data()).any(|(z, b)| !z.is_nan() && b.is_nan());
     let nearest_bg = needs_fill.then(|| min_filter(background, HOLE_RADIUS));
@@ -53,7 +53,7 @@ pub fn foreground(frame: &DepthMap, background: &DepthMap, threshold: f32, holes
 
 /// Minimum over a `(2r+1)^2` window of the readings of `d` (+inf where the window has none);
 /// separable: a horizontal then a vertical pass, rows in parallel.
-pub fn min_filter(d: &DepthMap, r: usize) -> Vec<f32> {
+pub(super) fn min_filter(d: &DepthMap, r: usize) -> Vec<f32> {
     let (w, h) = (d.width(), d.height());
     let mut horiz = vec![f32::INFINITY; w * h];
     horiz.par_chunks_mut(w).enumerate().for_each(|(v, out)| {

@@ -6,7 +6,7 @@
 /// two 4-neighbours `i`, `q` (both members) share a component when `joins(i, q)`. Labels are 1.. in
 /// raster order of each component's first sample (0 = not a member); returns them and how many
 /// there are.
-pub fn label_4_connected(
+pub(crate) fn label_4_connected(
     width: usize,
     height: usize,
     member: impl Fn(usize) -> bool,
@@ -47,7 +47,7 @@ pub fn label_4_connected(
 /// union-find, then numbered in raster order. A row costs a scan and a merge of its runs instead of a
 /// stack push and four neighbour tests per sample, which matters on large flat areas (one component
 /// of a whole frame).
-pub fn label_runs_4(mask: &[bool], width: usize, height: usize, value: bool) -> (Vec<u32>, u32) {
+pub(crate) fn label_runs_4(mask: &[bool], width: usize, height: usize, value: bool) -> (Vec<u32>, u32) {
     assert_eq!(mask.len(), width * height, "label_runs_4: mask of another size than the grid");
     let mut labels = vec![0u32; width * height];
     // Runs in raster order: (row start index, first column, end column exclusive).

@@ -230,7 +230,7 @@ pub fn fit_floor(depth: &DepthMap, k: &Intrinsics, select: &Mask, params: &Floor
 
 /// Pixels whose point lies more than `threshold` metres in front of `plane` (toward the camera);
 /// pixels without a reading are false. Rows are classified in parallel.
-pub fn in_front_of_plane(depth: &DepthMap, k: &Intrinsics, plane: &Plane, threshold: f32) -> Mask {
+pub(super) fn in_front_of_plane(depth: &DepthMap, k: &Intrinsics, plane: &Plane, threshold: f32) -> Mask {
     let (w, h) = (depth.width(), depth.height());
     let mut out = Mask::filled(w, h, false);
     let t = threshold as f64;

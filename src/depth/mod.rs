@@ -5,9 +5,10 @@
 //! One job per file: `read` (format detection and dispatch), `png16`, `tiff_f32`, `npy`, `pfm` (the
 //! decoders), `mask_io`, `write`, `intrinsics_io`, `background`, `floor`, `workspace`.
 
-pub mod background;
-pub mod components;
-pub mod floor;
+mod background;
+// Connected components, shared with the estimators' stages.
+pub(crate) mod components;
+mod floor;
 mod intrinsics;
 mod intrinsics_io;
 mod map;
@@ -17,10 +18,10 @@ mod pfm;
 mod png16;
 mod read;
 mod tiff_f32;
-pub mod workspace;
+mod workspace;
 mod write;
 
-pub use floor::{fit_floor, ransac_plane, FloorRemoval, Plane, PlaneFit};
+pub use floor::{fit_floor, ransac_plane, FloorRemoval, Plane, PlaneFit, SCORING_POINTS};
 pub use intrinsics::Intrinsics;
 pub use intrinsics_io::{intrinsics_from_flags, parse_intrinsics, read_intrinsics};
 pub use map::{DepthMap, Mask};

@@ -39,7 +39,7 @@ pub struct Workspace {
     /// How much nearer than the background a pixel must be to be foreground (metres).
     pub background_threshold: f32,
     /// Pixels where the background has no reading near them count as objects (the older rule; the
-    /// default is background: see [`super::background`]).
+    /// default is background: see `background.rs`).
     pub background_holes_are_objects: bool,
     /// Remove the dominant plane (the bin floor) and everything behind it.
     pub floor: Option<FloorRemoval>,

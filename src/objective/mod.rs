@@ -29,7 +29,7 @@
 //! with rayon when asked), each from its own seed derived from the options' seed and the scene's name,
 //! and the results are combined in scene order. Only the measured detection times vary.
 
-pub mod workspace;
+mod workspace;
 
 use std::cell::RefCell;
 use std::collections::BTreeMap;

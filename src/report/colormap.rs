@@ -5,7 +5,7 @@ use image::{Rgb, RgbImage};
 use crate::depth::{DepthMap, Mask};
 
 /// Google's Turbo colour map, polynomial approximation (max error ~ 1/255 per channel).
-pub fn turbo(t: f64) -> Rgb<u8> {
+pub(super) fn turbo(t: f64) -> Rgb<u8> {
     let t = t.clamp(0.0, 1.0);
     let r =
         0.13572138 + t * (4.6153926 + t * (-42.66032258 + t * (132.13108234 + t * (-152.94239396 + t * 59.28637943))));
@@ -18,7 +18,7 @@ pub fn turbo(t: f64) -> Rgb<u8> {
 
 /// The depth range shown: the 2nd and 98th percentiles of the readings (robust to outliers),
 /// or `None` when the map has no reading.
-pub fn display_range(depth: &DepthMap) -> Option<(f32, f32)> {
+pub(super) fn display_range(depth: &DepthMap) -> Option<(f32, f32)> {
     let mut z: Vec<f32> = depth.data().iter().copied().filter(|z| !z.is_nan()).collect();
     if z.is_empty() {
         return None;
@@ -31,7 +31,7 @@ pub fn display_range(depth: &DepthMap) -> Option<(f32, f32)> {
 
 /// Colourises `depth`: near = red, far = blue, no reading = black. Pixels outside `objects` (the
 /// workspace) are drawn at a third of their brightness so that what the estimator may pick stands out.
-pub fn colorize(depth: &DepthMap, objects: Option<&Mask>) -> RgbImage {
+pub(super) fn colorize(depth: &DepthMap, objects: Option<&Mask>) -> RgbImage {
     let (w, h) = (depth.width(), depth.height());
     let range = display_range(depth);
     RgbImage::from_fn(w as u32, h as u32, |u, v| {

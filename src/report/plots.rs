@@ -29,7 +29,7 @@ fn plot_err(path: &Path, e: impl std::fmt::Display) -> Error {
 
 /// Running best of `values` (`maximize` = higher is better); NaN entries (pruned, failed) keep the
 /// previous best.
-pub fn best_so_far(values: &[f64], maximize: bool) -> Vec<f64> {
+pub(crate) fn best_so_far(values: &[f64], maximize: bool) -> Vec<f64> {
     let mut best = f64::NAN;
     values
         .iter()
@@ -43,7 +43,7 @@ pub fn best_so_far(values: &[f64], maximize: bool) -> Vec<f64> {
 }
 
 /// Draws the best-so-far curves of several runs (name, objective value per trial in trial order).
-pub fn best_so_far_plot(
+pub(crate) fn best_so_far_plot(
     path: &Path,
     title: &str,
     runs: &[(String, Vec<f64>)],
@@ -106,7 +106,7 @@ pub fn best_so_far_plot(
 }
 
 /// Draws a horizontal bar chart of parameter importances (name, share), largest on top.
-pub fn importance_plot(path: &Path, title: &str, items: &[(String, f64)]) -> Result<()> {
+pub(crate) fn importance_plot(path: &Path, title: &str, items: &[(String, f64)]) -> Result<()> {
     register_font();
     let mut items: Vec<(String, f64)> = items.iter().filter(|(_, v)| v.is_finite()).cloned().collect();
     items.sort_by(|a, b| b.1.total_cmp(&a.1));

@@ -45,7 +45,7 @@ const MAX_CELL_BYTES: u64 = 1 << 20;
 /// `[camera]`: intrinsics and the camera-to-world pose.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
-pub struct CameraSection {
+pub(super) struct CameraSection {
     /// Image width (pixels).
     pub width: usize,
     /// Image height (pixels).
@@ -65,7 +65,7 @@ pub struct CameraSection {
 /// `[bin]`: the bin's inside, walls and surface friction (m).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
-pub struct BinSection {
+pub(super) struct BinSection {
     /// Inner floor size along world x and y (m).
     pub inner_size: [f32; 2],
     /// Wall height above the floor (m).
@@ -85,7 +85,7 @@ fn default_bin_friction() -> f32 {
 /// to the config file).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
-pub struct HandSection<H> {
+pub(super) struct HandSection<H> {
     /// The hand.
     pub hand: H,
 }
@@ -123,7 +123,7 @@ pub struct Cell {
 }
 
 /// A sensor model built from published figures, by name (see `cells/README.md` for the sources).
-pub fn sensor_preset(name: &str) -> Result<SensorModel> {
+pub(super) fn sensor_preset(name: &str) -> Result<SensorModel> {
     let base = SensorModel::default();
     Ok(match name {
         // The paper's Ensenso X36 class: the simulator's calibrated default (see sensor.rs).

@@ -1,22 +1,24 @@
 //! Synthetic bins: the paper's object types, scenes of rigid bodies, ray-cast rendering, physics piles,
 //! the sensor model, the grasp judge and bin-clearing episodes.
 
-pub mod bin;
-pub mod cell;
+// `bin`, `sensor` and `shape_desc` are also what `crate::dataset` records of a scene; the modules
+// that are `pub` are used as modules by the tests, benches and examples.
+pub(crate) mod bin;
+mod cell;
 pub mod episode;
 pub mod judge;
-pub mod kind;
+mod kind;
 pub mod mesh;
 pub mod objects;
-pub mod part;
+mod part;
 #[cfg(feature = "sim")]
-pub mod physics;
+mod physics;
 pub mod pile;
-pub mod raycast;
+mod raycast;
 pub mod render;
 pub mod scene;
-pub mod sensor;
-pub mod shape_desc;
+pub(crate) mod sensor;
+pub(crate) mod shape_desc;
 pub mod sweep;
 
 pub use bin::{BinSpec, SettleSpec};
@@ -24,6 +26,8 @@ pub use cell::Cell;
 pub use kind::{Hand, ObjectKind};
 pub use objects::{make_object, ObjectModel};
 pub use part::Part;
+#[cfg(feature = "sim")]
+pub use physics::SettleReport;
 pub use pile::{Pile, SimFrame};
 pub use render::{render, Rendering};
 pub use scene::{Body, Camera, ObjectProps, Scene};

@@ -38,9 +38,9 @@ use crate::error::{Error, Result};
 /// Largest part file read (bytes).
 const MAX_PART_BYTES: u64 = 1 << 16;
 /// Largest part size (m, bounding-box side); anything bigger is a unit mistake or not a bin part.
-pub const MAX_PART_SIZE: f64 = 1.0;
+pub(super) const MAX_PART_SIZE: f64 = 1.0;
 /// Smallest part size (m): below a millimetre a depth camera sees nothing of it.
-pub const MIN_PART_SIZE: f64 = 0.001;
+pub(super) const MIN_PART_SIZE: f64 = 0.001;
 
 /// `objects_per_pile`: one number or an inclusive range.
 #[derive(Clone, Copy, Debug, PartialEq, Deserialize)]
@@ -287,7 +287,7 @@ fn decompose(vertices: &[[f32; 3]], triangles: &[[u32; 3]], max_hulls: u32) -> V
 
 /// Mass properties of a closed triangle mesh of total `mass` (parry's divergence-theorem sum over
 /// tetrahedra), for [`ShapeDesc::mesh_mass_properties`].
-pub fn mesh_mass_properties(vertices: &[[f32; 3]], triangles: &[[u32; 3]], mass: f32) -> MassProperties {
+pub(super) fn mesh_mass_properties(vertices: &[[f32; 3]], triangles: &[[u32; 3]], mass: f32) -> MassProperties {
     let pts: Vec<Vector> = vertices.iter().map(|v| Vector::from(*v)).collect();
     let mut mp = MassProperties::from_trimesh(1.0, &pts, triangles);
     mp.set_mass(mass, true);

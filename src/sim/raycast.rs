@@ -30,7 +30,7 @@ use parry3d::shape::{ConvexPolyhedron, FeatureId, Shape};
 
 /// The first intersection of `ray` with `shape` at `pose` within `max_toi` (see the module docs),
 /// with the outward normal. With `solid`, a ray starting inside hits at 0 (normal zero).
-pub fn cast_ray_and_get_normal(
+pub(super) fn cast_ray_and_get_normal(
     shape: &dyn Shape,
     pose: &Pose,
     ray: &Ray,
@@ -69,7 +69,7 @@ pub fn cast_ray_and_get_normal(
 
 /// [`cast_ray_and_get_normal`] without the normal (parry's times of impact are exact but for the
 /// rounded box).
-pub fn cast_ray(shape: &dyn Shape, pose: &Pose, ray: &Ray, max_toi: f32, solid: bool) -> Option<f32> {
+pub(super) fn cast_ray(shape: &dyn Shape, pose: &Pose, ray: &Ray, max_toi: f32, solid: bool) -> Option<f32> {
     if solid && holds(shape, |s| s.as_round_cuboid().is_some() || s.as_cylinder().is_some()) {
         return cast_ray_and_get_normal(shape, pose, ray, max_toi, solid).map(|h| h.time_of_impact);
     }
@@ -261,7 +261,7 @@ fn smaller_root(a: f32, b: f32, c: f32) -> Option<f32> {
 /// they stay anchored at the hull's origin (`centre`), so that the offsets keep their local size
 /// (centimetres) and the ray origin is taken relative to it before the dot products (no cancellation
 /// between metre-sized terms). They are stored four at a time, one SIMD lane each.
-pub struct ConvexPlanes {
+pub(super) struct ConvexPlanes {
     centre: Vector,
     /// Per group of four planes: normal x, y, z and offset, lane `k` being plane `4 * group + k`.
     /// Padding lanes have a zero normal and offset 1: never crossed, never left.
@@ -276,7 +276,7 @@ pub struct ConvexPlanes {
 impl ConvexPlanes {
     /// The planes of `poly` placed at `pose`; `None` when its vertices cannot be triangulated again
     /// (a degenerate hull: leave it to parry).
-    pub fn new(poly: &ConvexPolyhedron, pose: &Pose) -> Option<ConvexPlanes> {
+    pub(super) fn new(poly: &ConvexPolyhedron, pose: &Pose) -> Option<ConvexPlanes> {
         let pts = poly.points();
         let (verts, tris) = parry3d::transformation::try_convex_hull(pts).ok()?;
         let inner = pts.iter().copied().sum::<Vector>() / pts.len() as f32;
@@ -303,7 +303,7 @@ impl ConvexPlanes {
     /// goes through a dynamic dispatch, an inverse transform of the ray and a generic line clip;
     /// this gives the same hits up to rounding (the same slabs, in the world frame), with parry's
     /// zero normal for a ray starting inside.
-    pub fn cuboid(half: Vector, pose: &Pose) -> ConvexPlanes {
+    pub(super) fn cuboid(half: Vector, pose: &Pose) -> ConvexPlanes {
         let axes = [Vector::X, Vector::Y, Vector::Z];
         let normals = axes.iter().flat_map(|a| [*a, -*a]).map(|n| pose.rotation * n).collect();
         let offsets = (0..6).map(|i| half[i / 2]).collect();
@@ -328,7 +328,7 @@ impl ConvexPlanes {
     /// facet entered there, with parry's conventions for a solid cast: a ray starting inside (or on
     /// the surface) hits at 0 with the normal `-dir / |dir|` for a hull, as parry's GJK cast reports
     /// it, and zero for a box.
-    pub fn cast(&self, ray: &Ray, max_toi: f32) -> Option<(f32, Vector)> {
+    pub(super) fn cast(&self, ray: &Ray, max_toi: f32) -> Option<(f32, Vector)> {
         let (t_in, t_out, plane) = self.clip(ray, max_toi);
         // parry does not cast a ray without a direction.
         if t_in > t_out || t_out < 0.0 || t_in > max_toi || ray.dir == Vector::ZERO {
