@@ -37,6 +37,7 @@
 //!
 //! Without a pose these functions are the estimators themselves, to the bit.
 
+// Public for tests/integration/camera_pose.rs, which checks the mapping and the view's gap filling.
 pub mod mapping;
 pub mod view;
 

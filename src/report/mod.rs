@@ -2,6 +2,7 @@
 //! (with the tuner) CSV reports and plots.
 
 mod colormap;
+// Public for the CLI (src/cli/) and the examples, which write and read these files.
 pub mod output;
 pub mod overlay;
 // The tuning report's plots (`crate::tuning`).
