@@ -1,12 +1,11 @@
 //! The study of a tuning run, set up in one place for `grasptune tune` ([`super::run`]) and the
 //! Python `Evaluator.tune`: the hand's search space, maximised, seeded, with the chosen sampler and
 //! (warm start) the base parameters as trial 0; and the bounds on its budget and parallelism. The
-//! objective it races on is [`super::trial`]'s, re-exported here where callers have found it.
+//! objective it races on is `trial.rs`'s.
 
 use grasptune_tuner::{Direction, RacingConfig, Sampler, SearchSpace, Study};
 
 use super::space::{as_tuner_params, search_space};
-pub use super::trial::{apply_trial, TrialObjective};
 use crate::error::{Error, Result};
 use crate::objective::HandParams;
 
@@ -16,24 +15,24 @@ pub const MAX_TRIALS: usize = 100_000;
 /// Most trials evaluated at once.
 pub const MAX_JOBS: usize = 256;
 
-/// Checks a trial budget against `1..=`[`MAX_TRIALS`]; the error names `--trials`.
+/// Checks a trial budget against `1..=`[`MAX_TRIALS`]; the error names `tune.trials`.
 pub fn check_trials(trials: usize) -> Result<()> {
     if trials == 0 || trials > MAX_TRIALS {
-        return Err(Error::param("--trials", format!("must be in 1..={MAX_TRIALS}, got {trials}")));
+        return Err(Error::param("tune.trials", format!("must be in 1..={MAX_TRIALS}, got {trials}")));
     }
     Ok(())
 }
 
-/// Checks a number of parallel trials against `1..=`[`MAX_JOBS`]; the error names `--jobs`.
+/// Checks a number of parallel trials against `1..=`[`MAX_JOBS`]; the error names `tune.jobs`.
 pub fn check_jobs(jobs: usize) -> Result<()> {
     if jobs == 0 || jobs > MAX_JOBS {
-        return Err(Error::param("--jobs", format!("must be in 1..={MAX_JOBS}, got {jobs}")));
+        return Err(Error::param("tune.jobs", format!("must be in 1..={MAX_JOBS}, got {jobs}")));
     }
     Ok(())
 }
 
 /// The tuner's search space of `base`'s estimator (every searchable parameter, none pinned).
-pub fn hand_search_space(base: &HandParams) -> Result<SearchSpace> {
+pub(super) fn hand_search_space(base: &HandParams) -> Result<SearchSpace> {
     match base {
         HandParams::TwoFinger(_) => search_space::<crate::two_finger::TwoFingerParams>(&[]),
         HandParams::Suction(_) => search_space::<crate::suction::SuctionParams>(&[]),
@@ -72,16 +71,17 @@ mod tests {
     use crate::config::Config;
     use crate::objective::EvalOptions;
     use crate::sim::Hand;
+    use crate::tuning::trial::{apply_trial, TrialObjective};
     use crate::tuning::{build_scenes, SceneSource};
     use grasptune_tuner::SceneObjective;
 
     #[test]
-    fn bounds_name_their_flags() {
+    fn bounds_name_their_fields() {
         assert!(check_trials(1).is_ok() && check_trials(MAX_TRIALS).is_ok());
-        assert!(check_trials(0).unwrap_err().to_string().contains("--trials"));
+        assert!(check_trials(0).unwrap_err().to_string().contains("`tune.trials`"));
         assert!(check_trials(MAX_TRIALS + 1).is_err());
         assert!(check_jobs(1).is_ok() && check_jobs(MAX_JOBS).is_ok());
-        assert!(check_jobs(0).unwrap_err().to_string().contains("--jobs"));
+        assert!(check_jobs(0).unwrap_err().to_string().contains("`tune.jobs`"));
         assert!(check_jobs(MAX_JOBS + 1).is_err());
     }
 
