@@ -114,22 +114,33 @@ pub enum Error {
     },
     /// A new tuning run was pointed at a folder that already holds a run's journal (refused so
     /// that a finished or interrupted run is never overwritten by accident).
-    #[error("{} holds a tuning journal: pass --resume to continue that run, or choose another --out", .out.display())]
+    #[error("{} holds a tuning journal: set `{resume}` to continue that run, or choose another `{out_name}`", .out.display())]
     JournalExists {
         /// The output folder.
         out: PathBuf,
+        /// The field that resumes a run (`tune.resume`; renamed by [`Error::rename_parameters`]).
+        resume: String,
+        /// The field that names the output folder (`tune.out`).
+        out_name: String,
     },
-    /// `--resume` was given with a shared study, whose trials live in the storage, not a journal.
-    #[error("--resume continues a local journal; a --storage study is continued by starting a worker")]
-    ResumeShared,
+    /// A resume was asked of a shared study, whose trials live in the storage, not a journal.
+    #[error("`{resume}` continues a local journal; a `{storage}` study is continued by starting a worker")]
+    ResumeShared {
+        /// The field that resumes a run (`tune.resume`).
+        resume: String,
+        /// The field that names the shared storage (`tune.storage`).
+        storage: String,
+    },
     /// A worker of a shared study found its budget spent while another worker writes the exports,
     /// and its caller needs a summary ([`crate::tuning::run_tune`]).
     #[error(
-        "study `{study}`: its budget is spent and another worker writes the exports; run with --report-only to write them here"
+        "study `{study}`: its budget is spent and another worker writes the exports; run with `{report_only}` to write them here"
     )]
     ExportedElsewhere {
         /// The shared study's name.
         study: String,
+        /// The field that writes the exports only (`tune.report_only`).
+        report_only: String,
     },
     /// The generic tuner refused or failed, while doing `during` (say "tuner", "scene split").
     /// The tuner's error is part of the message, so it is not also a `source()`: a printer that
@@ -154,16 +165,21 @@ pub enum Error {
         /// The CSV writer's message.
         reason: String,
     },
-    /// Two `--part` files of one tuning command have the same part name, so their studies'
-    /// folders (`<part>-<hand>`) would clash.
-    #[error("two --part files are both named `{name}`")]
+    /// Two part files of one tuning command have the same part name, so their studies' folders
+    /// (`<part>-<hand>`) would clash.
+    #[error("two `{part}` files are both named `{name}`")]
     DuplicatePart {
         /// The shared part name.
         name: String,
+        /// The field that names the part files (`tune.part`).
+        part: String,
     },
-    /// A shared study (`--storage`) was asked of a build without its PostgreSQL client.
-    #[error("--storage needs grasptune built with the `postgres` feature")]
-    StorageNotBuilt,
+    /// A shared study was asked of a build without its PostgreSQL client.
+    #[error("`{storage}` needs grasptune built with the `postgres` feature")]
+    StorageNotBuilt {
+        /// The field that names the shared storage (`tune.storage`).
+        storage: String,
+    },
 }
 
 /// `names` as "`a`, `b`" for the messages.
@@ -190,6 +206,31 @@ impl Error {
         Error::InvalidParameter { name: name.into(), reason: reason.into() }
     }
 
+    /// [`Error::JournalExists`] for the output folder `out`, naming the library's fields.
+    pub fn journal_exists(out: PathBuf) -> Error {
+        Error::JournalExists { out, resume: "tune.resume".into(), out_name: "tune.out".into() }
+    }
+
+    /// [`Error::ResumeShared`], naming the library's fields.
+    pub fn resume_shared() -> Error {
+        Error::ResumeShared { resume: "tune.resume".into(), storage: "tune.storage".into() }
+    }
+
+    /// [`Error::ExportedElsewhere`] for the shared study `study`, naming the library's fields.
+    pub fn exported_elsewhere(study: String) -> Error {
+        Error::ExportedElsewhere { study, report_only: "tune.report_only".into() }
+    }
+
+    /// [`Error::DuplicatePart`] for the part name `name`, naming the library's fields.
+    pub fn duplicate_part(name: String) -> Error {
+        Error::DuplicatePart { name, part: "tune.part".into() }
+    }
+
+    /// [`Error::StorageNotBuilt`], naming the library's fields.
+    pub fn storage_not_built() -> Error {
+        Error::StorageNotBuilt { storage: "tune.storage".into() }
+    }
+
     /// This error with each parameter it names passed through `rename`, the one map of a shell from
     /// the library's field names to what its user typed (the CLI: `workspace.roi` -> `--roi`; Python:
     /// -> `roi`). Names `rename` does not know (`None`) are kept. The library names fields rather
@@ -206,6 +247,15 @@ impl Error {
                 Error::MissingParameters { names: names.into_iter().map(r).collect(), reason }
             }
             Error::AlreadyExists { path, what, name } => Error::AlreadyExists { path, what, name: r(name) },
+            Error::JournalExists { out, resume, out_name } => {
+                Error::JournalExists { out, resume: r(resume), out_name: r(out_name) }
+            }
+            Error::ResumeShared { resume, storage } => Error::ResumeShared { resume: r(resume), storage: r(storage) },
+            Error::ExportedElsewhere { study, report_only } => {
+                Error::ExportedElsewhere { study, report_only: r(report_only) }
+            }
+            Error::DuplicatePart { name, part } => Error::DuplicatePart { name, part: r(part) },
+            Error::StorageNotBuilt { storage } => Error::StorageNotBuilt { storage: r(storage) },
             e => e,
         }
     }

@@ -53,6 +53,9 @@ fn keyword(name: &str) -> Option<String> {
         "tune.max_ms_per_frame" => "max_ms_per_frame",
         "tune.storage" => "storage",
         "tune.study" => "study",
+        "tune.resume" => "resume",
+        "tune.out" => "out",
+        "tune.part" => "part",
         _ => return None,
     };
     Some(kw.to_string())

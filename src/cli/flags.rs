@@ -40,6 +40,10 @@ fn flag_of(field: &str) -> Option<&'static str> {
         "tune.heartbeat_secs" => "--heartbeat-interval",
         "tune.grace_secs" => "--grace-period",
         "tune.retry_secs" => "--storage-retry",
+        "tune.resume" => "--resume",
+        "tune.out" => "--out",
+        "tune.report_only" => "--report-only",
+        "tune.part" => "--part",
         _ => return None,
     })
 }
@@ -68,5 +72,18 @@ mod tests {
         assert_eq!(e.to_string(), "parameter `--trials`: must be in 1..=100000, got 0");
         let e = named_by_flags(Error::param("tune.grace_secs", "must exceed the heartbeat interval"));
         assert_eq!(e.to_string(), "parameter `--grace-period`: must exceed the heartbeat interval");
+        let e = named_by_flags(Error::journal_exists("runs/a".into()));
+        assert_eq!(
+            e.to_string(),
+            "runs/a holds a tuning journal: set `--resume` to continue that run, or choose another `--out`"
+        );
+        let e = named_by_flags(Error::resume_shared());
+        assert_eq!(
+            e.to_string(),
+            "`--resume` continues a local journal; a `--storage` study is continued by starting a worker"
+        );
+        assert!(named_by_flags(Error::exported_elsewhere("s".into())).to_string().contains("`--report-only`"));
+        assert!(named_by_flags(Error::duplicate_part("nut".into())).to_string().starts_with("two `--part` files"));
+        assert!(named_by_flags(Error::storage_not_built()).to_string().starts_with("`--storage` needs"));
     }
 }

@@ -59,7 +59,7 @@ pub fn part_studies(
         let hand = hand.unwrap_or(part.hand);
         let name = format!("{}-{hand}", part.name);
         if studies.iter().any(|s| s.name == name) {
-            return Err(Error::DuplicatePart { name: part.name.clone() });
+            return Err(Error::duplicate_part(part.name.clone()));
         }
         studies.push(PlannedStudy {
             source: SceneSource::Part { part, scenes, objects, seed },

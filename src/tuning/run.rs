@@ -39,9 +39,8 @@ use crate::two_finger::TwoFingerParams;
 /// ([`TuneOptions::storage`]) this is one worker of it, and an error if another worker writes the
 /// exports: see [`run_tune_worker`].
 pub fn run_tune(opts: &TuneOptions, progress: ProgressFn) -> Result<TuneSummary> {
-    run_tune_worker(opts, progress)?.ok_or_else(|| Error::ExportedElsewhere {
-        study: opts.storage.as_ref().map_or(String::new(), |s| s.study.clone()),
-    })
+    run_tune_worker(opts, progress)?
+        .ok_or_else(|| Error::exported_elsewhere(opts.storage.as_ref().map_or(String::new(), |s| s.study.clone())))
 }
 
 /// As [`run_tune`]; with a shared study, `None` when the budget is spent and another worker (the
@@ -52,10 +51,10 @@ pub fn run_tune_worker(opts: &TuneOptions, progress: ProgressFn) -> Result<Optio
     if let Some(shared) = &opts.storage {
         shared.validate()?;
         if opts.resume {
-            return Err(Error::ResumeShared);
+            return Err(Error::resume_shared());
         }
     } else if journal.exists() && !opts.resume {
-        return Err(Error::JournalExists { out: opts.out.clone() });
+        return Err(Error::journal_exists(opts.out.clone()));
     }
     std::fs::create_dir_all(&opts.out).map_err(|e| Error::io(&opts.out, e))?;
     let total = opts.source.planned_scenes();

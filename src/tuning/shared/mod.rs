@@ -98,7 +98,7 @@ impl SharedStudy {
         #[cfg(not(feature = "postgres"))]
         {
             let _ = (space, run, Duration::ZERO);
-            Err(Error::StorageNotBuilt)
+            Err(Error::storage_not_built())
         }
     }
 
