@@ -68,6 +68,10 @@ pub struct DatasetMeta {
     /// How the data was generated (synthetic data).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub generator: Option<GeneratorInfo>,
+    /// Which pixels are objects, for datasets without bin geometry (recorded frames): applied by
+    /// `eval`, `tune`, `judge` and `detect --dataset` (see [`super::WorkspaceDesc`]).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub workspace: Option<super::WorkspaceDesc>,
 }
 
 /// A scale read from a file written when scales were `f32`: such a file may hold the `f32`'s

@@ -3,7 +3,8 @@
 //! Layout (documented for users in `docs/formats.md`):
 //! ```text
 //! DIR/dataset.toml               format version, object type, hand, units, depth scales, camera,
-//!                                bin, sensor model, generator + exact command and seed
+//!                                bin, sensor model, generator + exact command and seed, and
+//!                                (recorded data) the workspace: roi, mask, empty-bin frame, ...
 //! DIR/scenes/0000/depth.png      uint16 sensor depth, metres = value * depth_scale, 0 = no reading
 //!                 intrinsics.json (optional) per-scene intrinsics, overriding dataset.toml's
 //!                 clean_depth.png (optional) uint16 noise-free depth at clean_depth_scale
@@ -19,6 +20,7 @@ mod meta;
 #[cfg(feature = "sim")]
 mod synth;
 mod truth;
+mod workspace;
 
 use std::path::{Path, PathBuf};
 
@@ -27,8 +29,9 @@ pub use meta::{DatasetMeta, GeneratorInfo, FORMAT_VERSION};
 #[cfg(feature = "sim")]
 pub use synth::{scene_seed, synth, synth_with, SynthOptions, SynthRequest};
 pub use truth::{CameraRecord, ObjectRecord, TruthRecord, TRUTH_VERSION};
+pub use workspace::WorkspaceDesc;
 
-use crate::depth::{DepthMap, Intrinsics};
+use crate::depth::{DepthMap, Intrinsics, Mask};
 use crate::error::{Error, Result};
 use crate::sim::pile::Pile;
 use crate::sim::scene::{Camera, Scene};
@@ -127,6 +130,8 @@ pub struct LoadedScene {
     pub intrinsics: Intrinsics,
     /// The ground truth available.
     pub truth: SceneTruth,
+    /// The object pixels by the dataset's `[workspace]`, when it has one.
+    pub workspace: Option<Mask>,
 }
 
 /// An opened dataset.
@@ -239,6 +244,10 @@ impl Dataset {
             })?;
             truth.clean_depth = Some(read_depth_png(&clean, scale, size)?);
         }
-        Ok(LoadedScene { name: entry.name.clone(), depth, intrinsics, truth })
+        let workspace = match &self.meta.workspace {
+            Some(desc) => Some(desc.build(&self.root, self.meta.depth_scale, size)?.object_mask(&depth, &intrinsics)?),
+            None => None,
+        };
+        Ok(LoadedScene { name: entry.name.clone(), depth, intrinsics, truth, workspace })
     }
 }

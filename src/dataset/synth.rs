@@ -198,6 +198,7 @@ pub fn synth_with(opts: &SynthOptions, out: &Path, progress: Option<&dyn Fn(usiz
             seed: opts.seed,
             objects_per_scene: opts.objects_per_scene,
         }),
+        workspace: None,
     };
     let meta_path = out.join("dataset.toml");
     meta.validate(&meta_path)?;

@@ -295,9 +295,14 @@ impl EvalScene {
     /// From a dataset scene, with all the truth it carries.
     pub fn from_loaded(scene: &LoadedScene, options: &EvalOptions) -> EvalScene {
         let pile = scene.truth.geometry.as_ref().map(|g| g.to_pile());
-        let workspace = pile
+        let by_bin = pile
             .as_ref()
             .map(|p| bin_workspace(&scene.depth, &p.camera, &p.bin, options.floor_margin, options.wall_margin));
+        // The dataset's own [workspace] (a recorded dataset's only one) narrows the bin's.
+        let workspace = match (by_bin, &scene.workspace) {
+            (Some(bin), Some(own)) => Some(bin.and(own).expect("both masks are of the scene's size")),
+            (bin, own) => bin.or_else(|| own.clone()),
+        };
         let instances = scene
             .truth
             .instances

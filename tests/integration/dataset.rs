@@ -281,3 +281,58 @@ fn depth_scale_round_trips_exactly_and_reads_like_the_cli() {
     std::fs::write(out.join("dataset.toml"), odd).unwrap();
     assert_eq!(Dataset::open(&out).unwrap().meta.depth_scale, 0.00123456789);
 }
+
+#[test]
+fn a_recorded_dataset_carries_its_workspace_and_eval_measures_the_objects() {
+    // Issue 23 item 2: a potato dataset with its geometry removed (instance masks only, as a
+    // recorded dataset has) offered the estimator every reading, walls and rim included. Its
+    // dataset.toml [workspace] (the bin's inside as an ROI, the floor removed) makes eval apply the
+    // workspace a cell would: every top-1 grasp succeeds by the instance-mask judge.
+    use grasptune::config::Config;
+    use grasptune::objective::{evaluate_scene, EvalOptions, EvalScene, HandParams};
+    use grasptune::sim::Hand;
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("ds");
+    let opts = small_options(ObjectKind::Potato, 4, 8, 5);
+    synth_with(&opts, &out, None).unwrap();
+    for entry in std::fs::read_dir(out.join("scenes")).unwrap() {
+        let dir = entry.unwrap().path();
+        std::fs::remove_file(dir.join("truth.json")).unwrap();
+        let _ = std::fs::remove_file(dir.join("clean_depth.png"));
+    }
+    let params = HandParams::of(&Config::default(), Hand::TwoFinger);
+    let options = EvalOptions::default();
+    // Scenes whose top-1 grasp acts on a potato by the instance-mask judge (the truth a recorded
+    // dataset has; it may still fail, e.g. with the floor between the fingers), and scenes.
+    let on_objects = |ds: &Dataset| -> (usize, usize) {
+        let mut on = 0;
+        for i in 0..ds.len() {
+            let scene = EvalScene::from_loaded(&ds.load_scene(i).unwrap(), &options);
+            let result = evaluate_scene(&scene, &params, &options).unwrap();
+            on += result.verdicts.first().is_some_and(|v| v.object.is_some()) as usize;
+        }
+        (on, ds.len())
+    };
+    let without = on_objects(&Dataset::open(&out).unwrap());
+    // The bin's inside at floor level (0.40 x 0.30 m, 0.8 m from the camera), 4 px in: above the
+    // floor the walls' inner faces project outside it.
+    let k = opts.bin.intrinsics;
+    let (hx, hy) = (0.20 * k.fx / 0.8, 0.15 * k.fy / 0.8);
+    let roi = [(k.cx - hx) as usize + 4, (k.cy - hy) as usize + 4, (k.cx + hx) as usize - 4, (k.cy + hy) as usize - 4];
+    let meta = out.join("dataset.toml");
+    let text = std::fs::read_to_string(&meta).unwrap();
+    let text =
+        format!("{text}\n[workspace]\nroi = [{}, {}, {}, {}]\nremove_floor = 0.006\n", roi[0], roi[1], roi[2], roi[3]);
+    std::fs::write(&meta, text).unwrap();
+    let ds = Dataset::open(&out).unwrap();
+    assert!(ds.meta.workspace.as_ref().is_some_and(|w| w.roi == Some(roi)));
+    let with = on_objects(&ds);
+    // On 2026-12-22: 0 of 4 without the workspace (every top-1 grasp missed), 4 of 4 with it.
+    assert_eq!(with.0, with.1, "every top-1 grasp on a potato with the workspace ({without:?} without it)");
+    assert!(without.0 < with.0, "without the workspace: {without:?}");
+    // An unknown key is refused naming it.
+    let bad = std::fs::read_to_string(&meta).unwrap() + "bin = \"auto\"\n";
+    std::fs::write(&meta, bad).unwrap();
+    let err = Dataset::open(&out).unwrap_err().to_string();
+    assert!(err.contains("bin") && err.contains("dataset.toml"), "{err}");
+}
