@@ -25,7 +25,7 @@ mkdir -p "$out"
 small_cup="$out/paper_15mm_cup.toml"
 { cat cells/paper.toml; printf '\n[suction.hand]\ncup_radius = 0.0075\n'; } > "$small_cup"
 bin=./target/release/grasptune
-for part in ${PARTS:-hex_nut_m16 ring bracket quirky_block}; do
+for part in ${PARTS:-hex_nut_m16 ring spur_gear_m2_z24 bracket quirky_block}; do
     cell=cells/paper.toml
     [ "$part" = quirky_block ] && cell="$small_cup"
     rm -rf "${out:?}/$part"
@@ -41,7 +41,7 @@ import json, sys
 out, piles, seed = sys.argv[1], sys.argv[2], sys.argv[3]
 print("| part | hand | success per try, default | tuned | objects removed, default | tuned | top-1, default | tuned | main failures, tuned |")
 print("|---|---|---|---|---|---|---|---|---|")
-for p in ["hex_nut_m16", "ring", "bracket", "quirky_block"]:
+for p in ["hex_nut_m16", "ring", "spur_gear_m2_z24", "bracket", "quirky_block"]:
     try:
         d = json.load(open(f"{out}/{p}-default.json"))
         u = json.load(open(f"{out}/{p}-tuned.json"))
