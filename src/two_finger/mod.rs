@@ -38,7 +38,7 @@
 //! 6. **Distinct fallbacks** ([`crate::separation`]): a grasp within `min_separation` of a better one
 //!    kept is dropped, so the list a robot retries from holds other spots, not the same one again.
 //!
-//! Output geometry (DESIGN.md section 2): `u, v` = midway between the two contacts in the original
+//! Output geometry (docs/contract.md, "Units and frames"): `u, v` = midway between the two contacts in the original
 //! image; `position` = that pixel deprojected at the finger-tip depth `z_tip`, where the fingers
 //! close: the paper's `min(min(z_top_L, z_top_R) + insertion_depth, min(z_bottom_L, z_bottom_R))`,
 //! lowered where both fingers' footprints are free by up to `extra_insertion_depth` (to
