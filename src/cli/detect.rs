@@ -17,7 +17,7 @@ use grasptune::report::overlay::{save_png, suction_overlay, two_finger_overlay, 
 use grasptune::sim::{Hand, ObjectKind};
 
 use super::detect_batch;
-use super::input::{FrameArgs, WorkspaceArgs};
+use super::input::{BinGeometry, FrameArgs, WorkspaceArgs};
 
 /// Flags of `detect`.
 #[derive(Args, Debug)]
@@ -54,7 +54,7 @@ pub(super) struct DetectArgs {
     /// Detect on a stored dataset scene exactly as `eval` does: its depth and intrinsics, the
     /// workspace `eval` gives it (the bin's geometry where the scene has one) and the config over the
     /// defaults of the dataset's object type. With --scene; instead of --depth and the workspace flags.
-    #[arg(long, value_name = "DIR", requires = "scene", conflicts_with_all = ["depth", "intrinsics", "roi", "mask", "background", "remove_floor", "min_depth", "max_depth"])]
+    #[arg(long, value_name = "DIR", requires = "scene", conflicts_with_all = ["depth", "intrinsics", "roi", "mask", "background", "remove_floor", "min_depth", "max_depth", "bin"])]
     pub dataset: Option<PathBuf>,
     /// With --dataset: the scene's folder name (e.g. 0003).
     #[arg(long, value_name = "NAME", requires = "dataset")]
@@ -91,8 +91,12 @@ pub(super) fn run(args: DetectArgs) -> Result<()> {
             let pose = camera_pose(&args)?;
             let (depth, k) = args.frame.load()?;
             let workspace = args.workspace.build(&args.frame, &depth)?;
+            let bin = args.workspace.bin.as_deref().map(BinGeometry::load).transpose()?;
             let start = Instant::now();
-            let objects = workspace.object_mask(&depth, &k)?;
+            let mut objects = workspace.object_mask(&depth, &k)?;
+            if let Some(bin) = &bin {
+                objects = objects.and(&bin.mask(&depth, &k)?)?;
+            }
             (config, depth, k, objects, pose, start)
         }
     };

@@ -22,6 +22,7 @@ use serde::Serialize;
 
 use super::detect::DetectArgs;
 use super::flags::named_by_flags;
+use super::input::BinGeometry;
 use super::progress;
 
 /// File extensions taken from a `--depth DIR` (the readers' formats; the file's magic number still
@@ -126,6 +127,8 @@ struct Session<'a> {
     config: Config,
     /// The `--camera-pose` (one camera for the whole batch).
     pose: Option<PoseDesc>,
+    /// The `--bin` cell's bin (one cell for the whole batch).
+    bin: Option<BinGeometry>,
     /// The intrinsics and workspace of the last image size seen (a batch is one camera: rebuilt only
     /// when the size changes, and then the size checks name what does not fit).
     by_size: Option<SizeSetup>,
@@ -160,7 +163,10 @@ impl Session<'_> {
         let (hand, top) = (self.args.hand, self.args.top);
         let (k, ws) = Self::setup(self.args, &mut self.by_size, &depth)?;
         let start = Instant::now();
-        let objects = ws.object_mask(&depth, k)?;
+        let mut objects = ws.object_mask(&depth, k)?;
+        if let Some(bin) = &self.bin {
+            objects = objects.and(&bin.mask(&depth, k)?)?;
+        }
         let file = path.to_string_lossy();
         let line = match hand {
             Hand::TwoFinger => {
@@ -199,7 +205,8 @@ pub(super) fn run(args: &DetectArgs) -> Result<()> {
     };
     super::detect::apply_overrides(args, &mut config);
     let pose = super::detect::camera_pose(args)?;
-    let mut session = Session { args, config, pose, by_size: None };
+    let bin = args.workspace.bin.as_deref().map(BinGeometry::load).transpose()?;
+    let mut session = Session { args, config, pose, bin, by_size: None };
     let (mut done, mut failed) = (0usize, 0usize);
     let stdout = std::io::stdout();
     let mut emit = |item: Item, session: &mut Session| -> Result<()> {

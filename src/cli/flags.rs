@@ -19,6 +19,7 @@ fn flag_of(field: &str) -> Option<&'static str> {
         "workspace.max_depth" => "--max-depth",
         "workspace.background" => "--background",
         "workspace.background_threshold" => "--background-threshold",
+        "workspace.bin" => "--bin",
         "floor.threshold" => "--remove-floor",
         "floor.seed" => "--seed",
         "output" => "--output",

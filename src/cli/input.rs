@@ -8,6 +8,8 @@ use grasptune::depth::{
     intrinsics_from_flags, read_depth, read_intrinsics, read_mask, DepthMap, FloorRemoval, Intrinsics, ReadOptions,
     Workspace,
 };
+use grasptune::objective::{bin_workspace, EvalOptions};
+use grasptune::sim::{BinSpec, Camera, Cell};
 use grasptune::{Error, Result};
 
 /// A depth frame on disk and how to read it.
@@ -127,6 +129,46 @@ pub(super) struct WorkspaceArgs {
     /// Seed of the floor RANSAC.
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
+    /// A cell file (CELL.toml) whose bin and camera say where the bin's inside is: readings on
+    /// its floor or walls, or outside it, are not objects (3 mm margins, as `eval` masks
+    /// simulated bins). The cell's camera must have the frame's intrinsics.
+    #[arg(long, value_name = "CELL.toml")]
+    pub bin: Option<PathBuf>,
+}
+
+/// The bin of a `--bin` cell file and the camera that sees it: a mask of the bin's inside per frame.
+pub(super) struct BinGeometry {
+    /// The cell's camera (intrinsics and pose).
+    camera: Camera,
+    /// The cell's bin.
+    bin: BinSpec,
+    /// The cell file, for messages.
+    path: PathBuf,
+}
+
+impl BinGeometry {
+    /// The bin of the cell file `path`.
+    pub(super) fn load(path: &Path) -> Result<BinGeometry> {
+        let cell = Cell::load(path)?;
+        Ok(BinGeometry { camera: cell.bin.camera(), bin: cell.bin, path: path.to_path_buf() })
+    }
+
+    /// The pixels of `depth` (intrinsics `k`) whose points lie inside the bin, above its floor.
+    pub(super) fn mask(&self, depth: &DepthMap, k: &Intrinsics) -> Result<grasptune::depth::Mask> {
+        let c = self.camera.intrinsics;
+        if c != *k {
+            return Err(Error::param(
+                "workspace.bin",
+                format!(
+                    "the camera of {} ({}x{}, fx {}, fy {}, cx {}, cy {}) is not the frame's ({}x{}, fx {}, fy {}, cx {}, cy {})",
+                    self.path.display(),
+                    c.width, c.height, c.fx, c.fy, c.cx, c.cy, k.width, k.height, k.fx, k.fy, k.cx, k.cy
+                ),
+            ));
+        }
+        let margins = EvalOptions::default();
+        Ok(bin_workspace(depth, &self.camera, &self.bin, margins.floor_margin, margins.wall_margin))
+    }
 }
 
 impl WorkspaceArgs {

@@ -448,3 +448,71 @@ fn synth_refuses_a_folder_that_holds_a_dataset_naming_out() {
     let refused = run(&["synth", "--object", "nugget", "--scenes", "1", "--out", out]);
     assert_clean_failure(&refused, "already holds a dataset; remove it or choose another `--out`");
 }
+
+#[test]
+fn detect_with_the_cells_bin_offers_only_what_lies_inside_the_bin() {
+    // Issue 23 item 2 (`--bin FILE`): a simulated potato bin in the paper cell, no other workspace.
+    // Without --bin the suction estimator sees the floor as one large flat region; with the cell's
+    // bin every returned grasp lies on a potato. A cell whose camera is not the frame's is refused.
+    let dir = tempfile::tempdir().unwrap();
+    let ds = dir.path().join("ds");
+    let out = run(&[
+        "synth",
+        "--object",
+        "potato",
+        "--scenes",
+        "1",
+        "--objects",
+        "6",
+        "--seed",
+        "3",
+        "--out",
+        ds.to_str().unwrap(),
+    ]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let scene = ds.join("scenes/0000");
+    let depth = scene.join("depth.png");
+    let cell = Path::new(env!("CARGO_MANIFEST_DIR")).join("cells/paper.toml");
+    let ids = grasptune::dataset::InstanceMask::read_png(&scene.join("instances.png"), (640, 480)).unwrap().ids;
+    let on_potatoes = |extra: &[&str]| -> (usize, usize) {
+        let mut args =
+            vec!["detect", "--hand", "suction", "--depth", depth.to_str().unwrap(), "--fx", "570", "--fy", "570"];
+        args.extend_from_slice(&["--cx", "319.5", "--cy", "239.5", "--top", "5"]);
+        args.extend_from_slice(extra);
+        let out = run(&args);
+        assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+        let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+        let grasps = v["grasps"].as_array().unwrap();
+        let on = grasps
+            .iter()
+            .filter(|g| {
+                let (u, v) = (g["u"].as_f64().unwrap().round() as usize, g["v"].as_f64().unwrap().round() as usize);
+                let id = ids[v * 640 + u];
+                id >= 1 && id != grasptune::dataset::INSTANCE_NOTHING
+            })
+            .count();
+        (on, grasps.len())
+    };
+    let without = on_potatoes(&[]);
+    let with = on_potatoes(&["--bin", cell.to_str().unwrap()]);
+    assert!(with.1 > 0 && with.0 == with.1, "with --bin: {with:?} on potatoes (without: {without:?})");
+    assert!(without.0 < without.1, "without --bin some grasps lie off the potatoes: {without:?}");
+    let out = run(&[
+        "detect",
+        "--hand",
+        "suction",
+        "--depth",
+        depth.to_str().unwrap(),
+        "--fx",
+        "600",
+        "--fy",
+        "570",
+        "--cx",
+        "319.5",
+        "--cy",
+        "239.5",
+        "--bin",
+        cell.to_str().unwrap(),
+    ]);
+    assert_clean_failure(&out, "--bin");
+}
