@@ -66,6 +66,32 @@ fn arc_frame() -> Option<(DepthMap, Intrinsics, Mask)> {
     Some((depth, k, mask))
 }
 
+fn median(mut v: Vec<f64>) -> f64 {
+    v.sort_by(f64::total_cmp);
+    v[v.len() / 2]
+}
+
+/// Median wall time of each stage over a few runs (TWO_FINGER_STAGE_RUNS=N, default 31): where the
+/// time goes, next to criterion's totals. No mask = no workspace (the flat frames).
+fn print_stage_medians(depth: &DepthMap, k: &Intrinsics, mask: Option<&Mask>, params: &TwoFingerParams) {
+    let count = std::env::var("TWO_FINGER_STAGE_RUNS").ok().and_then(|n| n.parse().ok()).unwrap_or(31usize).max(1);
+    let mut totals = Vec::new();
+    let runs: Vec<_> = (0..count)
+        .map(|_| {
+            let start = std::time::Instant::now();
+            let timings = detect(depth, k, mask, params).unwrap().timings;
+            totals.push(start.elapsed().as_secs_f64() * 1e3);
+            timings
+        })
+        .collect();
+    let mut line = format!("  call median {:.2} ms; stage medians (ms):", median(totals));
+    for i in 0..runs[0].named().len() {
+        let t: Vec<f64> = runs.iter().map(|r| r.named()[i].1.as_secs_f64() * 1e3).collect();
+        line += &format!(" {} {:.2}", runs[0].named()[i].0, median(t));
+    }
+    eprintln!("{line}");
+}
+
 fn bench(c: &mut Criterion) {
     let mut group = c.benchmark_group("two_finger");
     group.measurement_time(Duration::from_secs(3)).sample_size(20).warm_up_time(Duration::from_secs(1));
@@ -75,6 +101,7 @@ fn bench(c: &mut Criterion) {
         let (depth, k, mask) = frame(w, h);
         let found = detect(&depth, &k, Some(&mask), &params).unwrap();
         eprintln!("{w}x{h}: {} grasps, working {:?}", found.grasps.len(), found.working);
+        print_stage_medians(&depth, &k, Some(&mask), &params);
         group.bench_function(BenchmarkId::new("cluttered", format!("{w}x{h}")), |b| {
             b.iter(|| detect(&depth, &k, Some(&mask), &params).unwrap())
         });
@@ -91,6 +118,8 @@ fn bench(c: &mut Criterion) {
     }
 
     if let Some((depth, k, mask)) = arc_frame() {
+        eprintln!("arc_parallel_jaw_input0:");
+        print_stage_medians(&depth, &k, Some(&mask), &params);
         group.bench_function("arc_parallel_jaw_input0", |b| {
             b.iter(|| detect(&depth, &k, Some(&mask), &params).unwrap())
         });
@@ -110,6 +139,7 @@ fn bench_flat(c: &mut Criterion) {
             let (depth, k) = flat::flat_frame(&scene, w, h);
             let found = detect(&depth, &k, None, &params).unwrap();
             eprintln!("{name}_{w}x{h}: {} grasps, working {:?}", found.grasps.len(), found.working);
+            print_stage_medians(&depth, &k, None, &params);
             group.bench_function(format!("{name}_{w}x{h}"), |b| b.iter(|| detect(&depth, &k, None, &params).unwrap()));
         }
     }

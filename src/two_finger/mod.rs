@@ -71,6 +71,8 @@ mod window;
 pub use angle::AngleStats;
 pub use params::TwoFingerParams;
 
+use std::time::{Duration, Instant};
+
 use rayon::prelude::*;
 use serde::Serialize;
 
@@ -107,6 +109,39 @@ pub struct TwoFingerDetection {
     pub candidates_before_merge: usize,
     /// The region and resolution actually processed (`None` when there was no object pixel).
     pub working: Option<WorkingFrame>,
+    /// Debug: wall time of each stage of this call (not serialised: it varies run to run).
+    #[serde(skip)]
+    pub timings: StageTimings,
+}
+
+/// Wall time of each stage of one [`detect`] call, for profiling (a few clock reads per call; the
+/// suction estimator's are [`crate::suction::StageTimings`]).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct StageTimings {
+    /// Validation, the objects' depths and box, the pooled working grid.
+    pub setup: Duration,
+    /// The search over closing directions: rotation, edges, finger room, pairing (all angles,
+    /// side by side).
+    pub angles: Duration,
+    /// Surfaces for the exposure and centrality parts, and each candidate's score.
+    pub score: Duration,
+    /// Sorting and merging near-duplicate candidates.
+    pub merge: Duration,
+    /// The whole hand's fit (straight down, else tilted) for the merged candidates, in rank order.
+    pub hand: Duration,
+}
+
+impl StageTimings {
+    /// The stages in pipeline order, with their names.
+    pub fn named(&self) -> [(&'static str, Duration); 5] {
+        [
+            ("setup", self.setup),
+            ("angles", self.angles),
+            ("score", self.score),
+            ("merge", self.merge),
+            ("hand", self.hand),
+        ]
+    }
 }
 
 /// The working frame: the processed region and its resolution (the suction estimator's is
@@ -161,6 +196,14 @@ pub fn detect(
     objects: Option<&Mask>,
     params: &TwoFingerParams,
 ) -> Result<TwoFingerDetection> {
+    let mut clock = Instant::now();
+    let mut lap = move || {
+        let now = Instant::now();
+        let d = now - clock;
+        clock = now;
+        d
+    };
+    let mut timings = StageTimings::default();
     params.validate()?;
     intrinsics.validate()?;
     intrinsics.check_size(depth.width(), depth.height())?;
@@ -217,6 +260,7 @@ pub fn detect(
 
     // One contiguous run of directions per worker thread, so that each allocates its workspace once.
     let original = ObjectPixels { depth, objects };
+    timings.setup = lap();
     let angles = params.angles();
     let per_thread = angles.len().div_ceil(rayon::current_num_threads().max(1));
     let results: Vec<(Vec<AngleGrasp>, AngleStats)> = angles
@@ -228,6 +272,7 @@ pub fn detect(
         .collect();
     let per_angle: Vec<AngleStats> = results.iter().map(|r| r.1).collect();
     let raw: Vec<AngleGrasp> = results.into_iter().flat_map(|r| r.0).collect();
+    timings.angles = lap();
 
     // Priority ordering: normalise, score, merge, rank.
     // A convex portion twice the insertion depth grips the whole finger depth with as much again to spare.
@@ -266,12 +311,14 @@ pub fn detect(
             (weighted_score(values, weights), parts)
         })
         .collect();
+    timings.score = lap();
     let mut order: Vec<usize> = (0..raw.len()).collect();
     // Stable: ties keep the (deterministic) angle-then-row order.
     order.sort_by(|&a, &b| scored[b].0.total_cmp(&scored[a].0));
     let candidates: Vec<([f64; 3], f64)> = order.iter().map(|&i| (raw[i].position, raw[i].angle)).collect();
     let kept = merge::merge(&candidates, params.merge_radius, params.merge_angle_deg.to_radians());
 
+    timings.merge = lap();
     let mut grasps = Vec::with_capacity(kept.len().min(params.max_candidates));
     let mut support = Vec::with_capacity(grasps.capacity());
     let nearest = body::nearest_reading(&grid).unwrap_or(frame.nearest as f32);
@@ -342,6 +389,7 @@ pub fn detect(
         }
     }
     let (grasps, support) = straight_first(grasps, support);
+    timings.hand = lap();
     Ok(TwoFingerDetection {
         grasps,
         support,
@@ -354,6 +402,7 @@ pub fn detect(
             finger_span: footprint.span,
             finger_half_width: footprint.half_width,
         }),
+        timings,
     })
 }
 
