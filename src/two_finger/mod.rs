@@ -285,7 +285,9 @@ pub fn detect(
         params.weight_centrality,
         params.weight_levelness,
     ];
-    let surfaces = if params.weight_exposure > 0.0 || params.weight_centrality > 0.0 {
+    // The surfaces label the whole grid (a few ms at 1280x1024): only worth it with a candidate to
+    // score (a frame of one flat floor or lid has none).
+    let surfaces = if !raw.is_empty() && (params.weight_exposure > 0.0 || params.weight_centrality > 0.0) {
         Exposure::measure(&grid.depth, grid.width, grid.height, params.edge_threshold as f32, geom.edge.max_gap)
     } else {
         Exposure::default()
