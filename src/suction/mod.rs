@@ -79,8 +79,8 @@ pub struct SuctionDetection {
     /// Debug: the depth noise measured in the working image (m, standard deviation per working
     /// pixel; None when too few object pixels); see [`SuctionParams::noise_floor_share`].
     pub depth_noise: Option<f64>,
-    /// Debug: the normal variance that noise alone gives a plane here (0 = off or no estimate): no
-    /// level's threshold is below it.
+    /// Debug: the normal variance that noise alone gives a plane here (0 = off or no estimate): the
+    /// regular level's threshold is not below it (the strict level's is not floored).
     pub variance_floor: f64,
     /// Debug: wall time of each stage of this call.
     pub timings: StageTimings,

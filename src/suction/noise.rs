@@ -25,6 +25,9 @@
 //! The same noise sets a floor under the seal tolerance of the interference check: the distance
 //! from a plane that all but `share` of its measured points stay within ([`seal_floor`]).
 
+use std::collections::BTreeMap;
+use std::sync::{Mutex, PoisonError};
+
 use super::working::{Cloud, Rect};
 
 /// At least this many second differences make a noise estimate (a few object rows).
@@ -118,11 +121,27 @@ pub(crate) fn seal_floor(sigma: f64, share: f64) -> f64 {
 /// Mean and variance of the slope spread `(1/M) sum_p |g(p) - mean g|^2` (both axes) for unit
 /// depth noise on a unit pixel grid: `tr A` and `2 tr A^2` of its quadratic form.
 ///
+/// They depend on the two half-sizes only and cost up to tens of milliseconds for wide windows, so
+/// each pair is computed once per process (a tuning run tries a few dozen pairs at most).
+pub(crate) fn slope_spread_moments(normal_half: usize, variance_half: usize) -> (f64, f64) {
+    static KNOWN: Mutex<BTreeMap<(usize, usize), (f64, f64)>> = Mutex::new(BTreeMap::new());
+    let key = (normal_half, variance_half);
+    if let Some(&moments) = KNOWN.lock().unwrap_or_else(PoisonError::into_inner).get(&key) {
+        return moments;
+    }
+    let moments = spread_moments_exact(normal_half, variance_half);
+    KNOWN.lock().unwrap_or_else(PoisonError::into_inner).insert(key, moments);
+    moments
+}
+
+/// [`slope_spread_moments`] computed.
+///
 /// With `b_p` the centred kernel of pixel `p` (its plane-fit slope filter minus the window's mean
 /// filter), `A = (1/M) sum_p b_p b_p^T` over both axes, `tr A = (1/M) sum_p |b_p|^2` and
-/// `tr A^2 = (1/M^2) sum_{p,p'} (b_p . b_p')^2`: both from the Gram matrix of the kernels, whose
-/// entries are the kernels' cross-correlations at the offset `p - p'`.
-pub(crate) fn slope_spread_moments(normal_half: usize, variance_half: usize) -> (f64, f64) {
+/// `tr A^2 = (1/M^2) sum_{p,p'} (b_p . b_p')^2`: both from the Gram matrices of the kernels (x with
+/// x, y with y, x with y), whose entries are the kernels' cross-correlations at the offset
+/// `p - p'`, centred by their row and column means.
+fn spread_moments_exact(normal_half: usize, variance_half: usize) -> (f64, f64) {
     let n = normal_half as i64;
     let m = variance_half as i64;
     // Kernel of the x slope at offset (dx, dy) inside the window: dx / sum dx^2 (and y: dy / ...).
@@ -145,45 +164,43 @@ pub(crate) fn slope_spread_moments(normal_half: usize, variance_half: usize) -> 
     };
     let side = 2 * m + 1;
     let span = 4 * m + 1;
+    // The kernel pairs: x with x, y with y, x with y.
+    const PAIRS: [(usize, usize); 3] = [(0, 0), (1, 1), (0, 1)];
     // R_ab(delta) for every offset between two pixels of the variance window.
     let table: Vec<[f64; 3]> = (0..span * span)
         .map(|k| {
             let delta = (k % span - 2 * m, k / span - 2 * m);
-            [corr(delta, 0, 0), corr(delta, 1, 1), corr(delta, 0, 1)]
+            PAIRS.map(|(a, b)| corr(delta, a, b))
         })
         .collect();
     let pixels: Vec<(i64, i64)> = (0..side * side).map(|k| (k % side - m, k / side - m)).collect();
     let count = pixels.len() as f64;
-    // Raw Gram entries a_p . a_p' (the kernel of p is the window kernel shifted to p).
+    // Raw Gram entry a_p . a_q of kernel pair `c` (the kernel of p is the window kernel shifted to p).
     let gram =
         |p: (i64, i64), q: (i64, i64), c: usize| table[((q.1 - p.1 + 2 * m) * span + q.0 - p.0 + 2 * m) as usize][c];
-    let mut centred = [vec![0.0; pixels.len() * pixels.len()], vec![0.0; pixels.len() * pixels.len()], Vec::new()];
-    let mut cross = vec![0.0; pixels.len() * pixels.len()];
-    for (c, out) in centred.iter_mut().take(2).enumerate() {
-        let row_mean: Vec<f64> =
+    // Trace and sum of squares of pair `c`'s Gram matrix, centred: b_p . b_q = a_p . a_q - (row
+    // mean at p) - (column mean at q) + (mean of all).
+    let centred = |c: usize| -> (f64, f64) {
+        let row: Vec<f64> =
             pixels.iter().map(|&p| pixels.iter().map(|&q| gram(p, q, c)).sum::<f64>() / count).collect();
-        let all_mean = row_mean.iter().sum::<f64>() / count;
-        for (a, &p) in pixels.iter().enumerate() {
-            for (b, &q) in pixels.iter().enumerate() {
-                out[a * pixels.len() + b] = gram(p, q, c) - row_mean[a] - row_mean[b] + all_mean;
+        let col: Vec<f64> =
+            pixels.iter().map(|&q| pixels.iter().map(|&p| gram(p, q, c)).sum::<f64>() / count).collect();
+        let all = row.iter().sum::<f64>() / count;
+        let (mut trace, mut squares) = (0.0, 0.0);
+        for (i, &p) in pixels.iter().enumerate() {
+            for (j, &q) in pixels.iter().enumerate() {
+                let g = gram(p, q, c) - row[i] - col[j] + all;
+                squares += g * g;
+                if i == j {
+                    trace += g;
+                }
             }
         }
-    }
-    // The x-y cross Gram, centred the same way (R_xy(delta) = R_yx(-delta)).
-    let row_mean: Vec<f64> =
-        pixels.iter().map(|&p| pixels.iter().map(|&q| gram(p, q, 2)).sum::<f64>() / count).collect();
-    let col_mean: Vec<f64> =
-        pixels.iter().map(|&q| pixels.iter().map(|&p| gram(p, q, 2)).sum::<f64>() / count).collect();
-    let all_mean = row_mean.iter().sum::<f64>() / count;
-    for (a, &p) in pixels.iter().enumerate() {
-        for (b, &q) in pixels.iter().enumerate() {
-            cross[a * pixels.len() + b] = gram(p, q, 2) - row_mean[a] - col_mean[b] + all_mean;
-        }
-    }
-    let diagonal = |g: &[f64]| (0..pixels.len()).map(|a| g[a * pixels.len() + a]).sum::<f64>();
-    let squares = |g: &[f64]| g.iter().map(|x| x * x).sum::<f64>();
-    let trace = (diagonal(&centred[0]) + diagonal(&centred[1])) / count;
-    let trace_sq = (squares(&centred[0]) + squares(&centred[1]) + 2.0 * squares(&cross)) / (count * count);
+        (trace, squares)
+    };
+    let [(trace_x, squares_x), (trace_y, squares_y), (_, squares_xy)] = [0, 1, 2].map(centred);
+    let trace = (trace_x + trace_y) / count;
+    let trace_sq = (squares_x + squares_y + 2.0 * squares_xy) / (count * count);
     (trace, 2.0 * trace_sq)
 }
 
