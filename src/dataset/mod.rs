@@ -31,7 +31,7 @@ pub use synth::{scene_seed, synth, synth_with, SynthOptions, SynthRequest};
 pub use truth::{CameraRecord, ObjectRecord, TruthRecord, TRUTH_VERSION};
 pub use workspace::WorkspaceDesc;
 
-use crate::depth::{DepthMap, Intrinsics, Mask};
+use crate::depth::{DepthMap, Intrinsics, Mask, Workspace};
 use crate::error::{Error, Result};
 use crate::sim::pile::Pile;
 use crate::sim::scene::{Camera, Scene};
@@ -143,6 +143,9 @@ pub struct Dataset {
     pub meta: DatasetMeta,
     /// The scenes, sorted by folder name.
     pub scenes: Vec<SceneEntry>,
+    /// The `[workspace]` built once for the frame size of `dataset.toml`'s `[intrinsics]` (its mask
+    /// and empty-bin files read once, not per scene); scenes of another size build their own.
+    workspace: Option<((usize, usize), Workspace)>,
 }
 
 fn read_text(path: &Path) -> Result<String> {
@@ -186,7 +189,14 @@ impl Dataset {
         if scenes.is_empty() {
             return Err(Error::format(&scenes_dir, "no scene folders"));
         }
-        Ok(Dataset { root, meta, scenes })
+        let workspace = match (&meta.workspace, &meta.intrinsics) {
+            (Some(desc), Some(k)) => {
+                let size = (k.width, k.height);
+                Some((size, desc.build(&root, meta.depth_scale, size)?))
+            }
+            _ => None,
+        };
+        Ok(Dataset { root, meta, scenes, workspace })
     }
 
     /// Number of scenes.
@@ -244,9 +254,12 @@ impl Dataset {
             })?;
             truth.clean_depth = Some(read_depth_png(&clean, scale, size)?);
         }
-        let workspace = match &self.meta.workspace {
-            Some(desc) => Some(desc.build(&self.root, self.meta.depth_scale, size)?.object_mask(&depth, &intrinsics)?),
-            None => None,
+        let workspace = match (&self.meta.workspace, &self.workspace) {
+            (None, _) => None,
+            (Some(_), Some((built_for, ws))) if *built_for == size => Some(ws.object_mask(&depth, &intrinsics)?),
+            (Some(desc), _) => {
+                Some(desc.build(&self.root, self.meta.depth_scale, size)?.object_mask(&depth, &intrinsics)?)
+            }
         };
         Ok(LoadedScene { name: entry.name.clone(), depth, intrinsics, truth, workspace })
     }

@@ -61,6 +61,8 @@ impl WorkspaceDesc {
             path: meta.clone(),
             reason: format!("workspace.{name}: {reason}"),
         };
+        // Workspace::validate (below) checks these are finite and not negative; a dataset file also
+        // gets an upper bound, so that millimetres written as metres (`max_depth = 900`) are refused.
         for (name, value) in [
             ("background_threshold", self.background_threshold),
             ("min_depth", self.min_depth),
@@ -92,7 +94,11 @@ impl WorkspaceDesc {
             floor: self.remove_floor.map(FloorRemoval::new),
             ..defaults
         };
-        workspace.validate(size.0, size.1).map_err(|e| key("roi", e.to_string()))?;
+        // Its errors name the workspace's fields, which are this table's keys but for the floor's.
+        let as_key = |field: &str| (field == "floor.threshold").then(|| "workspace.remove_floor".to_string());
+        workspace
+            .validate(size.0, size.1)
+            .map_err(|e| Error::Config { path: meta.clone(), reason: e.rename_parameters(as_key).to_string() })?;
         Ok(workspace)
     }
 }
@@ -112,6 +118,10 @@ mod tests {
         let desc = WorkspaceDesc { roi: Some([0, 0, 20, 5]), ..Default::default() };
         let err = desc.build(dir.path(), 0.001, (10, 10)).unwrap_err().to_string();
         assert!(err.contains("workspace.roi"), "{err}");
+        // The shared checks' errors keep their own field (they were all labelled `roi` once).
+        let desc = WorkspaceDesc { min_depth: Some(1.0), max_depth: Some(0.5), ..Default::default() };
+        let err = desc.build(dir.path(), 0.001, (10, 10)).unwrap_err().to_string();
+        assert!(err.contains("workspace.min_depth") && !err.contains("workspace.roi"), "{err}");
         let desc = WorkspaceDesc { mask: Some("missing.png".into()), ..Default::default() };
         let err = desc.build(dir.path(), 0.001, (10, 10)).unwrap_err().to_string();
         assert!(err.contains("missing.png"), "{err}");
