@@ -17,7 +17,7 @@ use grasptune::report::overlay::{save_png, suction_overlay, two_finger_overlay, 
 use grasptune::sim::{Hand, ObjectKind};
 
 use super::detect_batch;
-use super::input::{BinGeometry, FrameArgs, WorkspaceArgs};
+use super::input::{FrameArgs, WorkspaceArgs};
 
 /// Flags of `detect`.
 #[derive(Args, Debug)]
@@ -91,12 +91,8 @@ pub(super) fn run(args: DetectArgs) -> Result<()> {
             let pose = camera_pose(&args)?;
             let (depth, k) = args.frame.load()?;
             let workspace = args.workspace.build(&args.frame, &depth)?;
-            let bin = args.workspace.bin.as_deref().map(BinGeometry::load).transpose()?;
             let start = Instant::now();
-            let mut objects = workspace.object_mask(&depth, &k)?;
-            if let Some(bin) = &bin {
-                objects = objects.and(&bin.mask(&depth, &k)?)?;
-            }
+            let objects = workspace.object_mask(&depth, &k)?;
             (config, depth, k, objects, pose, start)
         }
     };

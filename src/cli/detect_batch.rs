@@ -12,7 +12,7 @@ use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use grasptune::config::Config;
-use grasptune::depth::{DepthMap, Intrinsics, Workspace};
+use grasptune::depth::{DepthMap, Intrinsics};
 use grasptune::error::{Error, Result};
 use grasptune::gravity;
 use grasptune::pose::PoseDesc;
@@ -22,7 +22,7 @@ use serde::Serialize;
 
 use super::detect::DetectArgs;
 use super::flags::named_by_flags;
-use super::input::BinGeometry;
+use super::input::FrameWorkspace;
 use super::progress;
 
 /// File extensions taken from a `--depth DIR` (the readers' formats; the file's magic number still
@@ -119,7 +119,7 @@ struct ErrorLine<'a> {
 }
 
 /// The intrinsics and workspace built for one image size, or why they could not be.
-type SizeSetup = ((usize, usize), std::result::Result<(Intrinsics, Workspace), String>);
+type SizeSetup = ((usize, usize), std::result::Result<(Intrinsics, FrameWorkspace), String>);
 
 /// What stays the same from frame to frame: read once, or once per image size.
 struct Session<'a> {
@@ -127,8 +127,6 @@ struct Session<'a> {
     config: Config,
     /// The `--camera-pose` (one camera for the whole batch).
     pose: Option<PoseDesc>,
-    /// The `--bin` cell's bin (one cell for the whole batch).
-    bin: Option<BinGeometry>,
     /// The intrinsics and workspace of the last image size seen (a batch is one camera: rebuilt only
     /// when the size changes, and then the size checks name what does not fit).
     by_size: Option<SizeSetup>,
@@ -140,7 +138,7 @@ impl Session<'_> {
         args: &DetectArgs,
         by_size: &'s mut Option<SizeSetup>,
         depth: &DepthMap,
-    ) -> Result<(&'s Intrinsics, &'s Workspace)> {
+    ) -> Result<(&'s Intrinsics, &'s FrameWorkspace)> {
         let size = (depth.width(), depth.height());
         if by_size.as_ref().is_none_or(|(s, _)| *s != size) {
             let built = args
@@ -163,10 +161,7 @@ impl Session<'_> {
         let (hand, top) = (self.args.hand, self.args.top);
         let (k, ws) = Self::setup(self.args, &mut self.by_size, &depth)?;
         let start = Instant::now();
-        let mut objects = ws.object_mask(&depth, k)?;
-        if let Some(bin) = &self.bin {
-            objects = objects.and(&bin.mask(&depth, k)?)?;
-        }
+        let objects = ws.object_mask(&depth, k)?;
         let file = path.to_string_lossy();
         let line = match hand {
             Hand::TwoFinger => {
@@ -205,8 +200,7 @@ pub(super) fn run(args: &DetectArgs) -> Result<()> {
     };
     super::detect::apply_overrides(args, &mut config);
     let pose = super::detect::camera_pose(args)?;
-    let bin = args.workspace.bin.as_deref().map(BinGeometry::load).transpose()?;
-    let mut session = Session { args, config, pose, bin, by_size: None };
+    let mut session = Session { args, config, pose, by_size: None };
     let (mut done, mut failed) = (0usize, 0usize);
     let stdout = std::io::stdout();
     let mut emit = |item: Item, session: &mut Session| -> Result<()> {

@@ -5,8 +5,8 @@ use std::path::{Path, PathBuf};
 
 use clap::Args;
 use grasptune::depth::{
-    intrinsics_from_flags, read_depth, read_intrinsics, read_mask, DepthMap, FloorRemoval, Intrinsics, ReadOptions,
-    Workspace,
+    intrinsics_from_flags, read_depth, read_intrinsics, read_mask, DepthMap, FloorRemoval, Intrinsics, Mask,
+    ReadOptions, Workspace,
 };
 use grasptune::objective::{bin_workspace, EvalOptions};
 use grasptune::sim::{BinSpec, Camera, Cell};
@@ -137,7 +137,7 @@ pub(super) struct WorkspaceArgs {
 }
 
 /// The bin of a `--bin` cell file and the camera that sees it: a mask of the bin's inside per frame.
-pub(super) struct BinGeometry {
+struct BinGeometry {
     /// The cell's camera (intrinsics and pose).
     camera: Camera,
     /// The cell's bin.
@@ -148,13 +148,13 @@ pub(super) struct BinGeometry {
 
 impl BinGeometry {
     /// The bin of the cell file `path`.
-    pub(super) fn load(path: &Path) -> Result<BinGeometry> {
+    fn load(path: &Path) -> Result<BinGeometry> {
         let cell = Cell::load(path)?;
         Ok(BinGeometry { camera: cell.bin.camera(), bin: cell.bin, path: path.to_path_buf() })
     }
 
     /// The pixels of `depth` (intrinsics `k`) whose points lie inside the bin, above its floor.
-    pub(super) fn mask(&self, depth: &DepthMap, k: &Intrinsics) -> Result<grasptune::depth::Mask> {
+    fn mask(&self, depth: &DepthMap, k: &Intrinsics) -> Result<Mask> {
         let c = self.camera.intrinsics;
         if c != *k {
             return Err(Error::param(
@@ -171,9 +171,29 @@ impl BinGeometry {
     }
 }
 
+/// The workspace the flags describe: the library's criteria and, with `--bin`, the cell's bin.
+pub(super) struct FrameWorkspace {
+    /// ROI, mask, depth range, background, floor.
+    criteria: Workspace,
+    /// The `--bin` cell's bin.
+    bin: Option<BinGeometry>,
+}
+
+impl FrameWorkspace {
+    /// The object pixels of `depth` (intrinsics `k`): every criterion, and inside the bin.
+    pub(super) fn object_mask(&self, depth: &DepthMap, k: &Intrinsics) -> Result<Mask> {
+        let mask = self.criteria.object_mask(depth, k)?;
+        match &self.bin {
+            Some(bin) => mask.and(&bin.mask(depth, k)?),
+            None => Ok(mask),
+        }
+    }
+}
+
 impl WorkspaceArgs {
-    /// Builds the workspace for a frame of `depth`'s size, reading the mask and background files.
-    pub(super) fn build(&self, frame: &FrameArgs, depth: &DepthMap) -> Result<Workspace> {
+    /// Builds the workspace for a frame of `depth`'s size, reading the mask, background and cell
+    /// files.
+    pub(super) fn build(&self, frame: &FrameArgs, depth: &DepthMap) -> Result<FrameWorkspace> {
         let (w, h) = (depth.width(), depth.height());
         let mask = self.mask.as_ref().map(|p| read_mask(p, w, h)).transpose()?;
         let background = match &self.background {
@@ -203,6 +223,7 @@ impl WorkspaceArgs {
             floor,
         };
         ws.validate(w, h)?;
-        Ok(ws)
+        let bin = self.bin.as_deref().map(BinGeometry::load).transpose()?;
+        Ok(FrameWorkspace { criteria: ws, bin })
     }
 }
