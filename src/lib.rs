@@ -29,6 +29,7 @@ pub mod pose;
 pub mod report;
 pub mod separation;
 pub mod sim;
+mod stopwatch;
 pub mod suction;
 pub mod tuning;
 pub mod two_finger;

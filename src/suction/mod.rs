@@ -46,6 +46,7 @@ use crate::depth::{DepthMap, Intrinsics, Mask};
 use crate::error::Result;
 use crate::grasp::SuctionGrasp;
 use crate::params::Tunable;
+use crate::stopwatch::Stopwatch;
 
 pub use params::{SuctionParams, TieBreak};
 
@@ -195,13 +196,7 @@ pub fn detect(
     objects: Option<&Mask>,
     params: &SuctionParams,
 ) -> Result<SuctionDetection> {
-    let mut clock = Instant::now();
-    let mut lap = move || {
-        let now = Instant::now();
-        let d = now - clock;
-        clock = now;
-        d
-    };
+    let mut watch = Stopwatch::start();
     params.validate()?;
     intrinsics.validate()?;
     let (w, h) = (depth.width(), depth.height());
@@ -219,10 +214,10 @@ pub fn detect(
         + params.hand.tool_length() * params.max_approach_angle_deg.to_radians().sin();
     let margin = intrinsics.metres_to_pixels(margin_m, z_ref).ceil() as usize;
     let crop = working::grow(bbox, margin, w, h);
-    out.timings.setup = lap();
+    out.timings.setup = watch.lap();
     let cloud = Cloud::from_crop(depth, intrinsics, objects, crop, scale);
     let focal = cloud.focal();
-    out.timings.cloud = lap();
+    out.timings.cloud = watch.lap();
 
     // Flat pixels, regions and grasps are object pixels: the per-pixel stages run on the objects'
     // box plus their windows, not on the margin kept around it for the tool's interference.
@@ -232,9 +227,9 @@ pub fn detect(
     let normals_rect =
         working::grow(objects_rect, variance_window.max_half(&cloud, objects_rect), cloud.width, cloud.height);
     let normals = normals::estimate_in(&cloud, normal_window, normals_rect);
-    out.timings.normals = lap();
+    out.timings.normals = watch.lap();
     let variance = flatness::normal_variance_in(&cloud, &normals, variance_window, objects_rect);
-    out.timings.flatness = lap();
+    out.timings.flatness = watch.lap();
     // The regular level's threshold and the seal tolerance lie no lower than what the frame's own
     // noise gives a plane (noise.rs).
     out.depth_noise = noise::depth_noise(&cloud, objects_rect);
@@ -273,14 +268,14 @@ pub fn detect(
     out.refused_poses = refused;
     out.region_count = region_count;
     (out.timings.segment, out.timings.walk) = (segment, walk);
-    lap(); // Restart the clock: the levels timed their own stages.
+    watch.lap(); // Restart the clock: the levels timed their own stages.
     out.grasps = rank::rank(&cloud, &normals, candidates, params.tie_break, params.min_separation);
     write_input_labels(&mut out.regions, depth, objects, &cloud, &labels, crop);
     out.working =
         WorkingFrame { scale: cloud.scale, u0: cloud.u0, v0: cloud.v0, width: cloud.width, height: cloud.height };
     out.flat = flat;
     out.variance = variance;
-    out.timings.output = lap();
+    out.timings.output = watch.lap();
     Ok(out)
 }
 

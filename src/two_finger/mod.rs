@@ -71,7 +71,7 @@ mod window;
 pub use angle::AngleStats;
 pub use params::TwoFingerParams;
 
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
 use rayon::prelude::*;
 use serde::Serialize;
@@ -80,6 +80,7 @@ use crate::depth::{DepthMap, Intrinsics, Mask};
 use crate::error::Result;
 use crate::grasp::{ScoreParts, TwoFingerGrasp};
 use crate::params::Tunable;
+use crate::stopwatch::Stopwatch;
 use angle::{process_angle, AngleGrasp, AngleWorkspace, FrameGeometry, ObjectPixels};
 use body::BodyEnvelope;
 use edges::EdgeConfig;
@@ -196,13 +197,7 @@ pub fn detect(
     objects: Option<&Mask>,
     params: &TwoFingerParams,
 ) -> Result<TwoFingerDetection> {
-    let mut clock = Instant::now();
-    let mut lap = move || {
-        let now = Instant::now();
-        let d = now - clock;
-        clock = now;
-        d
-    };
+    let mut watch = Stopwatch::start();
     let mut timings = StageTimings::default();
     params.validate()?;
     intrinsics.validate()?;
@@ -260,7 +255,7 @@ pub fn detect(
 
     // One contiguous run of directions per worker thread, so that each allocates its workspace once.
     let original = ObjectPixels { depth, objects };
-    timings.setup = lap();
+    timings.setup = watch.lap();
     let angles = params.angles();
     let per_thread = angles.len().div_ceil(rayon::current_num_threads().max(1));
     let results: Vec<(Vec<AngleGrasp>, AngleStats)> = angles
@@ -272,7 +267,7 @@ pub fn detect(
         .collect();
     let per_angle: Vec<AngleStats> = results.iter().map(|r| r.1).collect();
     let raw: Vec<AngleGrasp> = results.into_iter().flat_map(|r| r.0).collect();
-    timings.angles = lap();
+    timings.angles = watch.lap();
 
     // Priority ordering: normalise, score, merge, rank.
     // A convex portion twice the insertion depth grips the whole finger depth with as much again to spare.
@@ -313,14 +308,14 @@ pub fn detect(
             (weighted_score(values, weights), parts)
         })
         .collect();
-    timings.score = lap();
+    timings.score = watch.lap();
     let mut order: Vec<usize> = (0..raw.len()).collect();
     // Stable: ties keep the (deterministic) angle-then-row order.
     order.sort_by(|&a, &b| scored[b].0.total_cmp(&scored[a].0));
     let candidates: Vec<([f64; 3], f64)> = order.iter().map(|&i| (raw[i].position, raw[i].angle)).collect();
     let kept = merge::merge(&candidates, params.merge_radius, params.merge_angle_deg.to_radians());
 
-    timings.merge = lap();
+    timings.merge = watch.lap();
     let mut grasps = Vec::with_capacity(kept.len().min(params.max_candidates));
     let mut support = Vec::with_capacity(grasps.capacity());
     let nearest = body::nearest_reading(&grid).unwrap_or(frame.nearest as f32);
@@ -391,7 +386,7 @@ pub fn detect(
         }
     }
     let (grasps, support) = straight_first(grasps, support);
-    timings.hand = lap();
+    timings.hand = watch.lap();
     Ok(TwoFingerDetection {
         grasps,
         support,
