@@ -84,44 +84,88 @@ struct Run {
 pub(super) fn row_edges(row: &[f32], cfg: &EdgeConfig, out: &mut Vec<Edge>) {
     let mut prev: Option<usize> = None;
     let mut run: Option<Run> = None;
-    for (x, &z) in row.iter().enumerate() {
-        if z.is_nan() {
-            continue;
-        }
-        if let Some(p) = prev {
-            if x - p - 1 > cfg.max_gap {
-                if let Some(r) = run.take() {
-                    finish(row, r, cfg, out);
-                }
-            } else {
-                let d = z - row[p];
-                let dir = if d <= -cfg.weak {
-                    Some(true)
-                } else if d >= cfg.weak {
-                    Some(false)
-                } else {
-                    None
-                };
-                let strong = d.abs() >= cfg.strong;
-                match (&mut run, dir) {
-                    (Some(r), Some(falling)) if r.falling == falling => {
-                        r.end = x;
-                        r.strong |= strong;
-                    }
-                    _ => {
-                        if let Some(r) = run.take() {
-                            finish(row, r, cfg, out);
-                        }
-                        run = dir.map(|falling| Run { falling, start: p, end: x, strong });
-                    }
-                }
+    let mut x = 0;
+    while x < row.len() {
+        // Most of a row is surface: readings whose step from the one before is below `weak`. With
+        // no run open such a step starts, extends and ends nothing, so the whole stretch is skipped
+        // in one scan that only moves `prev` (most of the per-sample work below is branching).
+        if run.is_none() && x > 0 && prev == Some(x - 1) {
+            let end = gentle_run_end(row, x, cfg.weak);
+            if end > x {
+                prev = Some(end - 1);
+                x = end;
+                continue;
             }
         }
-        prev = Some(x);
+        let z = row[x];
+        if !z.is_nan() {
+            if let Some(p) = prev {
+                step(row, (p, x), cfg, &mut run, out);
+            }
+            prev = Some(x);
+        }
+        x += 1;
     }
     if let Some(r) = run {
         finish(row, r, cfg, out);
     }
+}
+
+/// One step from the reading at `p` to the reading at `x` (`p < x`, holes between): extends the
+/// open run, or finishes it and maybe opens the next.
+fn step(row: &[f32], (p, x): (usize, usize), cfg: &EdgeConfig, run: &mut Option<Run>, out: &mut Vec<Edge>) {
+    if x - p - 1 > cfg.max_gap {
+        if let Some(r) = run.take() {
+            finish(row, r, cfg, out);
+        }
+        return;
+    }
+    let d = row[x] - row[p];
+    let dir = if d <= -cfg.weak {
+        Some(true)
+    } else if d >= cfg.weak {
+        Some(false)
+    } else {
+        None
+    };
+    let strong = d.abs() >= cfg.strong;
+    match (run.as_mut(), dir) {
+        (Some(r), Some(falling)) if r.falling == falling => {
+            r.end = x;
+            r.strong |= strong;
+        }
+        _ => {
+            if let Some(r) = run.take() {
+                finish(row, r, cfg, out);
+            }
+            *run = dir.map(|falling| Run { falling, start: p, end: x, strong });
+        }
+    }
+}
+
+/// The first index `j >= from` (`from >= 1`, `row[from - 1]` a reading) whose step from the sample
+/// before is not gentle: `row[j]` has no reading or `|row[j] - row[j - 1]| >= weak` (`row.len()`
+/// when there is none). A gentle step is one [`step`] gives no direction. Checked eight steps at a
+/// time without branching, which the compiler vectorises, then the exact index inside the block.
+// `!(|d| < weak)`, not `|d| >= weak`: a step to a missing reading (NaN) ends the stretch too.
+#[allow(clippy::neg_cmp_op_on_partial_ord)]
+fn gentle_run_end(row: &[f32], from: usize, weak: f32) -> usize {
+    let mut j = from;
+    while j + 8 <= row.len() {
+        let block = &row[j - 1..j + 8];
+        let mut ends = false;
+        for k in 0..8 {
+            ends |= !((block[k + 1] - block[k]).abs() < weak);
+        }
+        if ends {
+            break;
+        }
+        j += 8;
+    }
+    while j < row.len() && (row[j] - row[j - 1]).abs() < weak {
+        j += 1;
+    }
+    j
 }
 
 /// Turns a finished run into an edge (if it has a strong step) with its settled top and bottom.
@@ -147,6 +191,59 @@ mod tests {
     use super::*;
 
     const CFG: EdgeConfig = EdgeConfig { strong: 0.004, weak: 0.002, settle: 2, max_gap: 2 };
+
+    /// The straightforward per-sample walk that `row_edges` must equal (it was `row_edges` until
+    /// the gentle stretches were skipped in one scan).
+    fn row_edges_reference(row: &[f32], cfg: &EdgeConfig) -> Vec<Edge> {
+        let (mut out, mut prev, mut run) = (vec![], None, None);
+        for (x, &z) in row.iter().enumerate() {
+            if z.is_nan() {
+                continue;
+            }
+            if let Some(p) = prev {
+                step(row, (p, x), cfg, &mut run, &mut out);
+            }
+            prev = Some(x);
+        }
+        if let Some(r) = run {
+            finish(row, r, cfg, &mut out);
+        }
+        out
+    }
+
+    proptest::proptest! {
+        /// Rows of plateaus, ramps, noise and holes, at thresholds down to zero and below.
+        #[test]
+        fn skipping_gentle_stretches_finds_the_same_edges(
+            pieces in proptest::collection::vec((0u8..4, 1usize..40, 0.5f32..1.0, -0.01f32..0.01), 0..12),
+            weak_mm in -1i32..10,
+            strong_extra_mm in 0i32..10,
+            quantised in proptest::bool::ANY,
+            settle in 0usize..4,
+            max_gap in 0usize..4,
+        ) {
+            let mut row = vec![];
+            for (kind, len, z, slope) in pieces {
+                for i in 0..len {
+                    row.push(match kind {
+                        0 => z,                                   // plateau
+                        1 => z + slope * i as f32,                // ramp
+                        2 => z + slope * ((i * 7919) % 13) as f32 / 13.0, // noise
+                        _ => f32::NAN,                            // hole
+                    });
+                }
+            }
+            if quantised {
+                // Millimetre depths against millimetre thresholds: steps of exactly the threshold.
+                row.iter_mut().for_each(|z| *z = (*z * 1000.0).round() / 1000.0);
+            }
+            let (weak, strong) = (weak_mm as f32 / 1000.0, (weak_mm + strong_extra_mm) as f32 / 1000.0);
+            let cfg = EdgeConfig { strong, weak, settle, max_gap };
+            let mut fast = vec![];
+            row_edges(&row, &cfg, &mut fast);
+            proptest::prop_assert_eq!(fast, row_edges_reference(&row, &cfg));
+        }
+    }
 
     fn edges(row: &[f32]) -> Vec<Edge> {
         let mut out = vec![];
