@@ -102,12 +102,11 @@ impl Rotation {
             }
             fu += lo as i64 * du;
             fv += lo as i64 * dv;
-            let row = y * self.width;
-            for x in lo..hi {
+            let run = y * self.width + lo..y * self.width + hi;
+            let outputs = depth[run.clone()].iter_mut().zip(&mut obstacle[run.clone()]).zip(&mut object[run]);
+            for ((z, o), m) in outputs {
                 let s = (fv >> FRAC) as usize * self.src_width + (fu >> FRAC) as usize;
-                depth[row + x] = grid.depth[s];
-                obstacle[row + x] = grid.depth[s];
-                object[row + x] = grid.object[s];
+                (*z, *o, *m) = (grid.depth[s], grid.depth[s], grid.object[s]);
                 fu += du;
                 fv += dv;
             }
