@@ -1,7 +1,8 @@
 //! One closing direction: rotate, find edges, check fingers, pair (paper sections 3.2-3.3).
 //!
 //! Every direction is independent, so [`detect`](super::detect) runs them in parallel; each worker
-//! thread owns one [`AngleWorkspace`] whose buffers are reused from one direction to the next.
+//! thread owns one [`AngleWorkspace`] ([`with_workspace`]) whose buffers are reused from one
+//! direction to the next and from one frame to the next.
 
 use serde::Serialize;
 
@@ -11,7 +12,7 @@ use super::pairing::{pair_row, Pair, PairConfig, PairCounts, RowMaps, SideCandid
 use super::params::TwoFingerParams;
 use super::pool::WorkingGrid;
 use super::rotate::Rotation;
-use super::score::{side_linearity, RowEdges};
+use super::score::{side_linearity, RowCursors, RowEdges};
 use super::window::{vertical_min, vertical_min_rows, MinScratch};
 use crate::depth::{DepthMap, Intrinsics, Mask};
 
@@ -106,9 +107,26 @@ pub(super) struct AngleWorkspace {
     edge_rows: Vec<usize>,
     scratch: MinScratch,
     rows: RowEdges,
+    cursors: RowCursors,
     lefts: Vec<SideCandidate>,
     rights: Vec<SideCandidate>,
     pairs: Vec<Pair>,
+}
+
+thread_local! {
+    /// This thread's buffers: a rotated copy of a 1280 x 1024 frame's grid is a few MB, and
+    /// allocating (and first touching) them for every direction and every frame was a visible share
+    /// of a call. Kept for the thread's life, which for rayon's pool is the process's.
+    static WORKSPACE: std::cell::RefCell<AngleWorkspace> = std::cell::RefCell::default();
+}
+
+/// Runs `f` with this thread's [`AngleWorkspace`] (a fresh one if it is already in use: a worker
+/// that runs another direction while it waits inside one).
+pub(super) fn with_workspace<R>(f: impl FnOnce(&mut AngleWorkspace) -> R) -> R {
+    WORKSPACE.with(|cell| match cell.try_borrow_mut() {
+        Ok(mut ws) => f(&mut ws),
+        Err(_) => f(&mut AngleWorkspace::default()),
+    })
 }
 
 /// Runs direction `theta` (radians) on `grid`.
@@ -184,6 +202,7 @@ pub(super) fn process_angle(
                 geom.linearity_search,
                 metres_per_sample,
                 tolerance,
+                &mut ws.cursors,
             );
             // A finger pushing on a surface this oblique slides along it (out of the friction cone).
             if fit.obliqueness > max_obliqueness {

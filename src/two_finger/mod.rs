@@ -81,7 +81,7 @@ use crate::error::Result;
 use crate::grasp::{ScoreParts, TwoFingerGrasp};
 use crate::params::Tunable;
 use crate::stopwatch::Stopwatch;
-use angle::{process_angle, AngleGrasp, AngleWorkspace, FrameGeometry, ObjectPixels};
+use angle::{process_angle, AngleGrasp, FrameGeometry, ObjectPixels};
 use body::BodyEnvelope;
 use edges::EdgeConfig;
 use exposure::Exposure;
@@ -122,9 +122,9 @@ pub struct StageTimings {
     /// Validation, the objects' depths and box, the pooled working grid.
     pub setup: Duration,
     /// The search over closing directions: rotation, edges, finger room, pairing (all angles,
-    /// side by side).
+    /// side by side), and beside it the surfaces for the exposure and centrality parts.
     pub angles: Duration,
-    /// Surfaces for the exposure and centrality parts, and each candidate's score.
+    /// Each candidate's score.
     pub score: Duration,
     /// Sorting and merging near-duplicate candidates.
     pub merge: Duration,
@@ -253,18 +253,30 @@ pub fn detect(
         pair: PairConfig { focal: wfocal, max_span: at(params.hand.max_opening, frame.nearest) as f32 + 1.0 },
     };
 
-    // One contiguous run of directions per worker thread, so that each allocates its workspace once.
     let original = ObjectPixels { depth, objects };
     timings.setup = watch.lap();
+    // The surfaces (for the exposure and centrality parts) label the whole grid, a few ms at
+    // 1280x1024 on one thread: labelled beside the search over directions, which the other workers
+    // share out direction by direction meanwhile. Only read when a candidate is found (a frame of
+    // one flat floor or lid has none).
     let angles = params.angles();
-    let per_thread = angles.len().div_ceil(rayon::current_num_threads().max(1));
-    let results: Vec<(Vec<AngleGrasp>, AngleStats)> = angles
-        .par_iter()
-        .with_min_len(per_thread)
-        .map_init(AngleWorkspace::default, |ws, &theta| {
-            process_angle(theta, &grid, original, intrinsics, &geom, params, ws)
-        })
-        .collect();
+    let wants_surfaces = params.weight_exposure > 0.0 || params.weight_centrality > 0.0;
+    let (results, surfaces): (Vec<(Vec<AngleGrasp>, AngleStats)>, Exposure) = rayon::join(
+        || {
+            angles
+                .par_iter()
+                .map(|&theta| {
+                    angle::with_workspace(|ws| process_angle(theta, &grid, original, intrinsics, &geom, params, ws))
+                })
+                .collect()
+        },
+        || match wants_surfaces {
+            true => {
+                Exposure::measure(&grid.depth, grid.width, grid.height, params.edge_threshold as f32, geom.edge.max_gap)
+            }
+            false => Exposure::default(),
+        },
+    );
     let per_angle: Vec<AngleStats> = results.iter().map(|r| r.1).collect();
     let raw: Vec<AngleGrasp> = results.into_iter().flat_map(|r| r.0).collect();
     timings.angles = watch.lap();
@@ -280,13 +292,6 @@ pub fn detect(
         params.weight_centrality,
         params.weight_levelness,
     ];
-    // The surfaces label the whole grid (a few ms at 1280x1024): only worth it with a candidate to
-    // score (a frame of one flat floor or lid has none).
-    let surfaces = if !raw.is_empty() && (params.weight_exposure > 0.0 || params.weight_centrality > 0.0) {
-        Exposure::measure(&grid.depth, grid.width, grid.height, params.edge_threshold as f32, geom.edge.max_gap)
-    } else {
-        Exposure::default()
-    };
     let scored: Vec<(f64, ScoreParts)> = raw
         .iter()
         .map(|g| {

@@ -83,6 +83,12 @@ pub(super) struct SideFit {
 /// `half_width` = the finger's rows on each side of row `y`; `search` = how far (samples) from the
 /// contact a neighbouring row's edge may be to count as the same edge; `metres_per_sample` converts
 /// the residual; `tolerance` is the residual (metres) at which straightness is 1/2.
+///
+/// `cursors` remembers where each finger row's search stopped for the previous call on the same
+/// row `y`: called for a row's edges in increasing contact (as [`RowEdges::row`] lists them), each
+/// neighbouring row is then swept once per row instead of bisected per edge (any order gives the
+/// same result, only slower).
+#[allow(clippy::too_many_arguments)]
 pub(super) fn side_linearity(
     rows: &RowEdges,
     y: usize,
@@ -91,10 +97,12 @@ pub(super) fn side_linearity(
     search: f32,
     metres_per_sample: f32,
     tolerance: f32,
+    cursors: &mut RowCursors,
 ) -> SideFit {
     let c = edge.contact();
     let mut outermost = edge.far;
     let (y0, y1) = (y.saturating_sub(half_width), (y + half_width).min(rows.rows() - 1));
+    cursors.start_row(y, y1 - y0 + 1);
     // Running sums for the least-squares line x = a + b t.
     let (mut n, mut st, mut sx, mut stt, mut stx, mut sxx) = (0f32, 0f32, 0f32, 0f32, 0f32, 0f32);
     for r in y0..=y1 {
@@ -102,7 +110,7 @@ pub(super) fn side_linearity(
         // same-side one wins; on a tie the first (as `min_by` would).
         let (start, end) = (rows.offsets[r], rows.offsets[r + 1]);
         let contacts = &rows.contacts[start..end];
-        let at = contacts.partition_point(|&x| x < c - search);
+        let at = cursors.seek(r - y0, contacts, c - search);
         let mut best: Option<(usize, f32)> = None;
         for (k, &x) in contacts.iter().enumerate().skip(at) {
             if x > c + search {
@@ -141,6 +149,41 @@ pub(super) fn side_linearity(
     let squareness = 1.0 / (1.0 + slope * slope);
     // Rows and columns of the rotated grid are the same size, so the slope is the tangent.
     SideFit { linearity: coverage * straightness * squareness, outermost, obliqueness: slope.abs().atan() }
+}
+
+/// Per finger row of one row's [`side_linearity`] calls, the index its last search started at.
+#[derive(Clone, Debug, Default)]
+pub(super) struct RowCursors {
+    /// The row `y` the cursors are for (`None` before the first call).
+    row: Option<usize>,
+    /// `at[r - y0]`: the first edge of finger row `r` whose contact is at least the last searched
+    /// lower bound.
+    at: Vec<usize>,
+}
+
+impl RowCursors {
+    /// Starts over when the calls move to another row `y` with `count` finger rows.
+    fn start_row(&mut self, y: usize, count: usize) {
+        if self.row != Some(y) || self.at.len() != count {
+            self.row = Some(y);
+            self.at.clear();
+            self.at.resize(count, 0);
+        }
+    }
+
+    /// The first index of `contacts` (increasing) whose contact is not below `lo`:
+    /// `contacts.partition_point(|&x| x < lo)`, walked from where finger row `slot` stopped last.
+    fn seek(&mut self, slot: usize, contacts: &[f32], lo: f32) -> usize {
+        let at = &mut self.at[slot];
+        *at = (*at).min(contacts.len());
+        while *at > 0 && contacts[*at - 1] >= lo {
+            *at -= 1;
+        }
+        while *at < contacts.len() && contacts[*at] < lo {
+            *at += 1;
+        }
+        *at
+    }
 }
 
 /// The pair's linearity from its two sides': their geometric mean.
@@ -216,7 +259,7 @@ mod tests {
     fn a_straight_square_edge_has_linearity_one() {
         let rows = rows_with_left_edges(&[Some(10); 7]);
         let e = rows.row(3)[0];
-        let fit = side_linearity(&rows, 3, &e, 3, 3.0, 0.002, 0.002);
+        let fit = side_linearity(&rows, 3, &e, 3, 3.0, 0.002, 0.002, &mut RowCursors::default());
         assert_eq!(fit.outermost, 10);
         assert_eq!(fit.obliqueness, 0.0);
         assert!((fit.linearity - 1.0).abs() < 1e-6, "{fit:?}");
@@ -227,18 +270,53 @@ mod tests {
         let straight = rows_with_left_edges(&[Some(10); 7]);
         let e = straight.row(3)[0];
         let oblique = rows_with_left_edges(&[7, 8, 9, 10, 11, 12, 13].map(Some));
-        let fit = side_linearity(&oblique, 3, &oblique.row(3)[0], 3, 3.5, 0.002, 0.002);
+        let fit = side_linearity(&oblique, 3, &oblique.row(3)[0], 3, 3.5, 0.002, 0.002, &mut RowCursors::default());
         assert_eq!(fit.outermost, 7, "the finger touches first where the edge sticks out most");
         assert!((fit.linearity - 0.5).abs() < 1e-5, "45 degrees off square: cos^2 = 1/2, got {fit:?}");
         assert!((fit.obliqueness - std::f32::consts::FRAC_PI_4).abs() < 1e-5, "{fit:?}");
         let ragged = rows_with_left_edges(&[10, 12, 10, 12, 10, 12, 10].map(Some));
-        let l = side_linearity(&ragged, 3, &ragged.row(3)[0], 3, 3.0, 0.002, 0.002).linearity;
+        let l =
+            side_linearity(&ragged, 3, &ragged.row(3)[0], 3, 3.0, 0.002, 0.002, &mut RowCursors::default()).linearity;
         assert!(l < 0.7, "{l}");
         let short = rows_with_left_edges(&[None, None, None, Some(10), Some(10), Some(10), Some(10)]);
-        let l = side_linearity(&short, 3, &short.row(3)[0], 3, 3.0, 0.002, 0.002).linearity;
+        let l = side_linearity(&short, 3, &short.row(3)[0], 3, 3.0, 0.002, 0.002, &mut RowCursors::default()).linearity;
         assert!((l - 4.0 / 7.0).abs() < 1e-6, "coverage 4 of 7 rows: {l}");
-        let one_row = side_linearity(&straight, 3, &e, 0, 3.0, 0.002, 0.002);
+        let one_row = side_linearity(&straight, 3, &e, 0, 3.0, 0.002, 0.002, &mut RowCursors::default());
         assert_eq!(one_row, SideFit { linearity: 1.0, outermost: 10, obliqueness: 0.0 }, "one row: coverage only");
+    }
+
+    proptest::proptest! {
+        /// Rows of random edges, each row's fits taken in increasing contact with one set of
+        /// cursors (as the search does) and each alone (a fresh set: the bisection's answer).
+        #[test]
+        fn cursors_give_the_fits_of_independent_calls(
+            rows_far in proptest::collection::vec(proptest::collection::vec((0u32..60, proptest::bool::ANY), 0..8), 1..14),
+            half_width in 0usize..5,
+            search in 0.5f32..8.0,
+        ) {
+            let mut rows = RowEdges::default();
+            rows.clear();
+            for row in &rows_far {
+                let mut fars: Vec<(u32, bool)> = row.clone();
+                fars.sort_by_key(|f| f.0);
+                fars.dedup_by_key(|f| f.0);
+                for (far, left) in fars {
+                    let side = if left { Side::Left } else { Side::Right };
+                    let e = Edge { side, far: far * 2 + 1, near: far * 2 + 2, z_top: 0.76, z_bottom: 0.8 };
+                    rows.edges.push(e);
+                    rows.contacts.push(e.contact());
+                }
+                rows.offsets.push(rows.edges.len());
+            }
+            let mut cursors = RowCursors::default();
+            for y in 0..rows.rows() {
+                for e in rows.row(y).to_vec() {
+                    let swept = side_linearity(&rows, y, &e, half_width, search, 0.002, 0.002, &mut cursors);
+                    let alone = side_linearity(&rows, y, &e, half_width, search, 0.002, 0.002, &mut RowCursors::default());
+                    proptest::prop_assert_eq!(swept, alone);
+                }
+            }
+        }
     }
 
     #[test]
