@@ -430,6 +430,40 @@ fn all_finite(g: &TwoFingerGrasp) -> bool {
         .all(|x| x.is_finite())
 }
 
+/// Mask bytes scanned at a time by [`first_object`] and [`last_object`]: a block's `any` has no
+/// branch and is vectorised, so a row without objects (most of a frame's margin) costs a few
+/// instructions per block.
+const MASK_BLOCK: usize = 32;
+
+/// The first column of `row` that is an object (`mask`) with a reading.
+fn first_object(row: &[f32], mask: &[bool]) -> Option<usize> {
+    let mut base = 0;
+    for block in mask.chunks(MASK_BLOCK) {
+        if block.iter().fold(false, |any, &o| any | o) {
+            if let Some(i) = block.iter().zip(&row[base..]).position(|(&o, z)| o && !z.is_nan()) {
+                return Some(base + i);
+            }
+        }
+        base += block.len();
+    }
+    None
+}
+
+/// The last column of `row` that is an object (`mask`) with a reading.
+fn last_object(row: &[f32], mask: &[bool]) -> Option<usize> {
+    let mut end = mask.len();
+    for block in mask.rchunks(MASK_BLOCK) {
+        let base = end - block.len();
+        if block.iter().fold(false, |any, &o| any | o) {
+            if let Some(i) = block.iter().zip(&row[base..end]).rposition(|(&o, z)| o && !z.is_nan()) {
+                return Some(base + i);
+            }
+        }
+        end = base;
+    }
+    None
+}
+
 /// Where the objects are and how far: the bounding box of object pixels with a reading and robust
 /// statistics of their depth (from a regular subsample).
 struct FrameDepths {
@@ -456,11 +490,8 @@ impl FrameDepths {
                 let mrow = objects.map(|m| &m.data()[v * w..(v + 1) * w]);
                 let is_object = |u: usize| !row[u].is_nan() && mrow.is_none_or(|m| m[u]);
                 let found = match mrow {
-                    // The mask alone rules out most pixels: zip it with the depths, no index checks.
-                    Some(m) => {
-                        let hit = |(&z, &o): (&f32, &bool)| o && !z.is_nan();
-                        row.iter().zip(m).position(hit).zip(row.iter().zip(m).rposition(hit))
-                    }
+                    // The mask alone rules out most pixels: look for set mask bytes first.
+                    Some(m) => first_object(row, m).map(|lo| (lo, last_object(row, m).unwrap_or(lo))),
                     None => row.iter().position(|z| !z.is_nan()).zip(row.iter().rposition(|z| !z.is_nan())),
                 };
                 let Some((lo, last)) = found else { return (usize::MAX, 0, Vec::new()) };
@@ -501,5 +532,24 @@ impl FrameDepths {
         };
         let (nearest, near, median) = (pick(0.0), pick(0.01), pick(0.5));
         Some(FrameDepths { bbox: (u0, v0, u1, v1), nearest, near, median })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    proptest::proptest! {
+        /// The block scans find what a plain scan from each end finds.
+        #[test]
+        fn block_scans_find_the_first_and_last_object_pixel(
+            pixels in proptest::collection::vec((proptest::bool::ANY, 0u8..4), 0..200),
+        ) {
+            let mask: Vec<bool> = pixels.iter().map(|p| p.0).collect();
+            let row: Vec<f32> = pixels.iter().map(|p| if p.1 == 0 { f32::NAN } else { 0.8 }).collect();
+            let hit = |u: &usize| mask[*u] && !row[*u].is_nan();
+            proptest::prop_assert_eq!(first_object(&row, &mask), (0..row.len()).find(hit));
+            proptest::prop_assert_eq!(last_object(&row, &mask), (0..row.len()).rev().find(hit));
+        }
     }
 }
