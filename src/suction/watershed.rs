@@ -28,14 +28,17 @@ use crate::depth::components::label_runs_4;
 /// mask, counting everything beyond the image border as outside; 0 off the mask.
 ///
 /// Separable, O(pixels): exact column distances by two sweeps, then Felzenszwalb and Huttenlocher's
-/// lower envelope along each row.
+/// lower envelope along each row, in integer arithmetic (see [`Envelope`]).
 pub fn squared_distance(mask: &[bool], width: usize, height: usize) -> Vec<u32> {
     let (w, h) = (width, height);
-    // Columns: squared vertical distance to the nearest background, borders included. On a binary
-    // input this is the nearer of the background above and below: two sweeps down and up the
-    // rows, each a whole row at a time (contiguous), instead of a lower envelope per column.
-    let mut g = vec![0i64; w * h];
-    let mut run = vec![0i64; w];
+    // The envelope's cross products stay within i64 up to this side (module `Envelope` docs).
+    assert!(w <= MAX_SIDE && h <= MAX_SIDE, "squared_distance: a side over {MAX_SIDE} pixels");
+    // Columns: vertical distance to the nearest background, borders included. On a binary input
+    // this is the nearer of the background above and below: two sweeps down and up the rows, each
+    // a whole row at a time (contiguous), instead of a lower envelope per column. Kept unsquared in
+    // u32 (half the memory of squares in i64: this pass is memory-bound on a frame-sized area).
+    let mut g = vec![0u32; w * h];
+    let mut run = vec![0u32; w];
     for v in 0..h {
         // Distance to the background at or above (row -1 is background).
         for ((r, &m), gv) in run.iter_mut().zip(&mask[v * w..(v + 1) * w]).zip(&mut g[v * w..(v + 1) * w]) {
@@ -45,11 +48,10 @@ pub fn squared_distance(mask: &[bool], width: usize, height: usize) -> Vec<u32> 
     }
     run.fill(0);
     for v in (0..h).rev() {
-        // ... and at or below (row h is background); squared, the nearer of the two.
+        // ... and at or below (row h is background): the nearer of the two.
         for ((r, &m), gv) in run.iter_mut().zip(&mask[v * w..(v + 1) * w]).zip(&mut g[v * w..(v + 1) * w]) {
             *r = if m { *r + 1 } else { 0 };
-            let d = (*gv).min(*r);
-            *gv = d * d;
+            *gv = (*gv).min(*r);
         }
     }
     let mut f = vec![0i64; w];
@@ -57,64 +59,81 @@ pub fn squared_distance(mask: &[bool], width: usize, height: usize) -> Vec<u32> 
     let mut env = Envelope::with_capacity(w);
     let mut out = vec![0u32; w * h];
     for v in 0..h {
-        f[..w].copy_from_slice(&g[v * w..(v + 1) * w]);
-        env.transform(&f[..w], &mut d[..w]);
-        for u in 0..w {
+        let (row, mask_row) = (&g[v * w..(v + 1) * w], &mask[v * w..(v + 1) * w]);
+        // A row with no mask pixel has nothing to measure (its output stays 0).
+        if !mask_row.contains(&true) {
+            continue;
+        }
+        for (fu, &gu) in f.iter_mut().zip(row) {
+            *fu = gu as i64 * gu as i64;
+        }
+        env.transform(&f, &mut d);
+        for (u, (o, &m)) in out[v * w..(v + 1) * w].iter_mut().zip(mask_row).enumerate() {
             let border = ((u + 1).min(w - u) as i64).pow(2);
-            out[v * w + u] = if mask[v * w + u] { d[u].min(border).min(u32::MAX as i64) as u32 } else { 0 };
+            *o = if m { d[u].min(border).min(u32::MAX as i64) as u32 } else { 0 };
         }
     }
     out
 }
 
-/// Scratch space of the 1D lower-envelope transform `d(p) = min_q (p - q)^2 + f(q)`.
+/// The largest image side [`squared_distance`] accepts: its cross products of `f(q) + q^2` (at most
+/// `2 MAX_SIDE^2`) and `2 (q - p)` (at most `2 MAX_SIDE`) stay below `i64::MAX`.
+const MAX_SIDE: usize = 1 << 20;
+
+/// Scratch space of the 1D lower-envelope transform `d(p) = min_q (p - q)^2 + f(q)` over finite `f`.
+///
+/// The parabolas' intersections are kept as exact fractions `num / den` (`den > 0`) and compared by
+/// cross multiplication: no division per site, where the floating-point version spent most of its
+/// time. The output is the exact minimum either way (the envelope only decides which site gives it).
 struct Envelope {
     sites: Vec<usize>,
-    bounds: Vec<f64>,
+    /// Intersection of site `k - 1`'s parabola with site `k`'s, as (numerator, denominator); entry 0
+    /// (minus infinity) is never read.
+    bounds: Vec<(i64, i64)>,
 }
 
 impl Envelope {
     fn with_capacity(n: usize) -> Self {
-        Envelope { sites: vec![0; n], bounds: vec![0.0; n + 1] }
+        Envelope { sites: vec![0; n], bounds: vec![(0, 1); n] }
     }
 
     fn transform(&mut self, f: &[i64], d: &mut [i64]) {
-        const INF: i64 = i64::MAX / 4;
         let n = f.len();
-        // Only finite sites matter; with none, every distance is infinite.
-        let mut k: isize = -1;
-        for q in 0..n {
-            if f[q] >= INF {
-                continue;
-            }
+        if n == 0 {
+            return;
+        }
+        // Sites 0..=k form the envelope; site k's interval ends at site k + 1's bound (+infinity
+        // past the last).
+        let mut k = 0usize;
+        self.sites[0] = 0;
+        for q in 1..n {
+            let fq = f[q] + (q * q) as i64;
             loop {
-                if k < 0 {
-                    k = 0;
-                    self.sites[0] = q;
-                    self.bounds[0] = f64::NEG_INFINITY;
-                    self.bounds[1] = f64::INFINITY;
-                    break;
-                }
-                let p = self.sites[k as usize];
-                let s = ((f[q] + (q * q) as i64) - (f[p] + (p * p) as i64)) as f64 / (2.0 * (q as f64 - p as f64));
-                if s <= self.bounds[k as usize] {
+                let p = self.sites[k];
+                // s = (fq - fp) / (2 (q - p)), the abscissa where q's parabola drops below p's.
+                let num = fq - (f[p] + (p * p) as i64);
+                let den = 2 * (q - p) as i64;
+                // s <= bound[k] (= bn / bd), both denominators positive; bound[0] is -infinity.
+                if k > 0 && {
+                    let (bn, bd) = self.bounds[k];
+                    num * bd <= bn * den
+                } {
                     k -= 1;
                     continue;
                 }
                 k += 1;
-                self.sites[k as usize] = q;
-                self.bounds[k as usize] = s;
-                self.bounds[k as usize + 1] = f64::INFINITY;
+                self.sites[k] = q;
+                self.bounds[k] = (num, den);
                 break;
             }
         }
-        if k < 0 {
-            d.iter_mut().for_each(|x| *x = INF);
-            return;
-        }
         let mut j = 0usize;
         for (p, out) in d.iter_mut().enumerate() {
-            while self.bounds[j + 1] < p as f64 {
+            // Move on while the next site's interval starts before p: bound[j + 1] < p.
+            while j < k && {
+                let (bn, bd) = self.bounds[j + 1];
+                bn < p as i64 * bd
+            } {
                 j += 1;
             }
             let q = self.sites[j];
@@ -127,25 +146,48 @@ impl Envelope {
 /// Grows `labels` (non-zero = a marker) over the `mask` pixels reachable from them, in the flood order
 /// of the module docs, with `level[i]` the flood level of pixel `i`. Returns the grown labels;
 /// unreachable mask pixels stay 0.
-pub fn priority_flood(mask: &[bool], level: &[u32], mut labels: Vec<u32>, width: usize, height: usize) -> Vec<u32> {
-    let top = labels.iter().zip(level).filter(|(&l, _)| l != 0).map(|(_, &d)| d).max();
-    let Some(top) = top else { return labels };
-    // Hierarchical queue: one FIFO bucket per level; pixels are only ever queued at or below the level
-    // being processed, so a single downward sweep suffices.
-    let mut buckets: Vec<Vec<u32>> = vec![Vec::new(); top as usize + 1];
+pub fn priority_flood(mask: &[bool], level: &[u32], labels: Vec<u32>, width: usize, height: usize) -> Vec<u32> {
+    priority_flood_by(mask, |i| level[i], labels, width, height)
+}
+
+/// [`priority_flood`] with the levels given by `level(i)`, asked only of the pixels that are queued
+/// (on a large flat area, the cores' inner pixels are most of the image and never are).
+fn priority_flood_by(
+    mask: &[bool],
+    level: impl Fn(usize) -> u32,
+    mut labels: Vec<u32>,
+    width: usize,
+    height: usize,
+) -> Vec<u32> {
     let (w, h) = (width, height);
     // A marker whose mask neighbours are all markers already labels nothing when its turn comes
     // (labels only grow), so it is not queued: dropping no-ops from a FIFO keeps the order of the
-    // rest, and on a large flat area the cores are most of the pixels.
-    let grows = |i: usize| {
-        let (u, v) = (i % w, i / w);
-        let free = |q: usize| mask[q] && labels[q] == 0;
-        (v > 0 && free(i - w)) || (u > 0 && free(i - 1)) || (u + 1 < w && free(i + 1)) || (v + 1 < h && free(i + w))
-    };
-    for (i, &l) in labels.iter().enumerate() {
-        if l != 0 && grows(i) {
-            buckets[level[i] as usize].push(i as u32);
+    // rest, and on a large flat area the cores are most of the pixels. Scanned by rows, so that no
+    // pixel pays a division for its coordinates.
+    let mut seeds: Vec<(u32, u32)> = Vec::new();
+    for v in 0..h {
+        for u in 0..w {
+            let i = v * w + u;
+            if labels[i] == 0 {
+                continue;
+            }
+            let free = |q: usize| mask[q] && labels[q] == 0;
+            let grows = (v > 0 && free(i - w))
+                || (u > 0 && free(i - 1))
+                || (u + 1 < w && free(i + 1))
+                || (v + 1 < h && free(i + w));
+            if grows {
+                seeds.push((i as u32, level(i)));
+            }
         }
+    }
+    // Hierarchical queue: one FIFO bucket per level; pixels are only ever queued at or below the level
+    // being processed, so a single downward sweep suffices. Levels above the highest queued marker's
+    // would hold nothing.
+    let Some(top) = seeds.iter().map(|&(_, l)| l).max() else { return labels };
+    let mut buckets: Vec<Vec<u32>> = vec![Vec::new(); top as usize + 1];
+    for (i, l) in seeds {
+        buckets[l as usize].push(i);
     }
     for current in (0..=top as usize).rev() {
         let mut head = 0;
@@ -163,7 +205,7 @@ pub fn priority_flood(mask: &[bool], level: &[u32], mut labels: Vec<u32>, width:
             for q in neighbours.into_iter().flatten() {
                 if mask[q] && labels[q] == 0 {
                     labels[q] = label;
-                    let lq = (level[q] as usize).min(current);
+                    let lq = (level(q) as usize).min(current);
                     buckets[lq].push(q as u32);
                 }
             }
@@ -224,23 +266,45 @@ pub fn split(
     max_hole: usize,
     is_core: impl Fn(usize, f64) -> bool,
 ) -> Split {
+    split_by_rows(mask, width, height, max_hole, |u, v, d| is_core(v * width + u, d))
+}
+
+/// [`split`] with `is_core(column, row, distance_px)`: [`split_within`] maps a sub-image's pixel to
+/// the whole image's without a division per pixel.
+fn split_by_rows(
+    mask: &[bool],
+    width: usize,
+    height: usize,
+    max_hole: usize,
+    is_core: impl Fn(usize, usize, f64) -> bool,
+) -> Split {
     let filled = fill_holes(mask, width, height, max_hole);
     let d2 = squared_distance(&filled, width, height);
-    let core: Vec<bool> = d2.iter().enumerate().map(|(i, &d)| filled[i] && is_core(i, (d as f64).sqrt())).collect();
+    let mut core = vec![false; width * height];
+    for v in 0..height {
+        let row = v * width..(v + 1) * width;
+        for (u, ((c, &f), &d)) in core[row.clone()].iter_mut().zip(&filled[row.clone()]).zip(&d2[row]).enumerate() {
+            *c = f && is_core(u, v, (d as f64).sqrt());
+        }
+    }
     let (markers, count) = label_components(&core, width, height);
-    // Truncation is the floor of a non-negative root (and no libm call per pixel).
-    let level: Vec<u32> = d2.iter().map(|&d| (d as f64).sqrt() as u32).collect();
-    let mut labels = priority_flood(&filled, &level, markers, width, height);
-    // Regions hold flat pixels only: the holes were filled for the distances and the flood.
+    // Truncation is the floor of a non-negative root (and no libm call per pixel); only the queued
+    // pixels' levels are asked for.
+    let mut labels = priority_flood_by(&filled, |i| (d2[i] as f64).sqrt() as u32, markers, width, height);
+    // Regions hold flat pixels only: the holes were filled for the distances and the flood. The
+    // same pass notes whether a flat pixel was left unlabelled.
+    let mut unreached = false;
     for (l, &m) in labels.iter_mut().zip(mask) {
         if !m {
             *l = 0;
+        } else {
+            unreached |= *l == 0;
         }
     }
-    // Flat components no core reached.
-    let rest: Vec<bool> = mask.iter().zip(&labels).map(|(&m, &l)| m && l == 0).collect();
-    // Usually the cores reached everything: no labelling pass for nothing.
-    let rest_count = if rest.contains(&true) {
+    // Flat components no core reached (usually the cores reached everything: no labelling pass for
+    // nothing).
+    let rest_count = if unreached {
+        let rest: Vec<bool> = mask.iter().zip(&labels).map(|(&m, &l)| m && l == 0).collect();
         let (rest_labels, rest_count) = label_components(&rest, width, height);
         for (l, r) in labels.iter_mut().zip(rest_labels) {
             if r != 0 {
@@ -266,16 +330,20 @@ pub fn split_within(
     max_hole: usize,
     is_core: impl Fn(usize, f64) -> bool,
 ) -> Split {
-    let mut out = Split { labels: vec![0u32; width * height], count: 0, squared_distance: vec![0u32; width * height] };
     let (i0, j0, i1, j1) = rect;
     if i0 >= i1 || j0 >= j1 {
-        return out;
+        return Split { labels: vec![0u32; width * height], count: 0, squared_distance: vec![0u32; width * height] };
     }
     let (i0, j0) = (i0.saturating_sub(1), j0.saturating_sub(1));
     let (i1, j1) = ((i1 + 1).min(width), (j1 + 1).min(height));
+    if (i0, j0, i1, j1) == (0, 0, width, height) {
+        // The sub-image is the image (a floor filling the frame): no copies in and out.
+        return split(mask, width, height, max_hole, is_core);
+    }
+    let mut out = Split { labels: vec![0u32; width * height], count: 0, squared_distance: vec![0u32; width * height] };
     let sw = i1 - i0;
     let sub: Vec<bool> = (j0..j1).flat_map(|j| mask[j * width + i0..j * width + i1].iter().copied()).collect();
-    let sub = split(&sub, sw, j1 - j0, max_hole, |k, d| is_core((j0 + k / sw) * width + i0 + k % sw, d));
+    let sub = split_by_rows(&sub, sw, j1 - j0, max_hole, |u, v, d| is_core((j0 + v) * width + i0 + u, d));
     for (dj, (labels, d2)) in sub.labels.chunks(sw).zip(sub.squared_distance.chunks(sw)).enumerate() {
         let j = j0 + dj;
         out.labels[j * width + i0..j * width + i1].copy_from_slice(labels);
