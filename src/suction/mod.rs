@@ -35,6 +35,7 @@ mod params;
 mod rank;
 mod score;
 mod segment;
+mod terms;
 pub mod watershed;
 pub mod working;
 
@@ -52,6 +53,7 @@ pub use params::{SuctionParams, TieBreak};
 
 use interference::ToolEnvelope;
 use normals::Window;
+use terms::PixelTerms;
 use working::Cloud;
 
 /// What [`detect`] found, with the intermediate images for debugging and overlays.
@@ -99,7 +101,8 @@ pub struct StageTimings {
     /// Normal variance.
     pub flatness: Duration,
     /// Flat masks, watershed split and region gathering (of both flatness levels when both ran: the
-    /// sum of the two levels' times, which run side by side, so it can exceed their wall time).
+    /// sum of the two levels' times, which run side by side, so it can exceed their wall time), and
+    /// before them the per-pixel areas and approach angles both levels read.
     pub segment: Duration,
     /// Grade scores and the interference walk of every region (of both levels when both ran, summed
     /// the same way).
@@ -252,13 +255,28 @@ pub fn detect(
     // The strict level first; the regular level's regions follow where they hold none of the strict
     // level's candidates (in a noisy frame little is flat at the strict level, and a robot that
     // misses its first pick wants the rest of the bin's faces as fallbacks).
-    let surface =
-        Surface { cloud: &cloud, normals: &normals, variance: &variance, objects_rect, z_ref, seal_tolerance };
+    // The regular level's flat pixels hold the strict level's (a lower threshold on the same
+    // variances): their areas and approach angles are computed once, here, for both.
+    let regular_flat = flatness::flat_mask(&cloud, &variance, regular);
+    let terms = PixelTerms::of(&cloud, &normals, &regular_flat, params);
+    let shared = watch.lap();
+    let surface = Surface {
+        cloud: &cloud,
+        normals: &normals,
+        variance: &variance,
+        terms: &terms,
+        objects_rect,
+        z_ref,
+        seal_tolerance,
+    };
     // The two levels share only read-only inputs: they run side by side (the watershed within a
     // level is sequential, so this is what overlaps the segmentation of the two).
     let (strict_level, regular_level) = rayon::join(
-        || (strict > 0.0 && strict < regular).then(|| flat_level(&surface, strict, 0, params)),
-        || flat_level(&surface, regular, 1, params),
+        || {
+            (strict > 0.0 && strict < regular)
+                .then(|| flat_level(&surface, flatness::flat_mask(&cloud, &variance, strict), 0, params))
+        },
+        || flat_level(&surface, regular_flat, 1, params),
     );
     let level = match strict_level {
         Some(strict) => strict.followed_by(regular_level),
@@ -267,7 +285,7 @@ pub fn detect(
     let FlatLevel { flat, labels, region_count, refused, candidates, segment, walk } = level;
     out.refused_poses = refused;
     out.region_count = region_count;
-    (out.timings.segment, out.timings.walk) = (segment, walk);
+    (out.timings.segment, out.timings.walk) = (shared + segment, walk);
     watch.lap(); // Restart the clock: the levels timed their own stages.
     out.grasps = rank::rank(&cloud, &normals, candidates, params.tie_break, params.min_separation);
     write_input_labels(&mut out.regions, depth, objects, &cloud, &labels, crop);
@@ -346,6 +364,8 @@ struct Surface<'a> {
     cloud: &'a Cloud,
     normals: &'a [[f32; 3]],
     variance: &'a [f32],
+    /// The regular level's flat pixels' areas and approach angles.
+    terms: &'a PixelTerms,
     /// The objects' box in the working image.
     objects_rect: working::Rect,
     /// The objects' median depth (m).
@@ -354,13 +374,13 @@ struct Surface<'a> {
     seal_tolerance: f64,
 }
 
-/// Flat mask at normal variance `threshold`, watershed regions, grades and the interference walk
-/// (candidates tagged with flatness `level`).
-fn flat_level(surface: &Surface, threshold: f64, level: u8, params: &SuctionParams) -> FlatLevel {
-    let Surface { cloud, normals, variance, objects_rect, z_ref, seal_tolerance } = *surface;
+/// Watershed regions of the `flat` mask (the flat mask at one level's threshold: its pixels lie
+/// among those `surface.terms` cover), grades and the interference walk (candidates tagged with
+/// flatness `level`).
+fn flat_level(surface: &Surface, flat: Vec<bool>, level: u8, params: &SuctionParams) -> FlatLevel {
+    let Surface { cloud, normals, variance, terms, objects_rect, z_ref, seal_tolerance } = *surface;
     let start = Instant::now();
     let focal = cloud.focal();
-    let flat = flatness::flat_mask(cloud, variance, threshold);
     let erosion = params.erosion_depth;
     // Hole size in working pixels at the objects' median depth (a working pixel spans z / focal).
     let pixel_side = z_ref / focal;
@@ -386,7 +406,7 @@ fn flat_level(surface: &Surface, threshold: f64, level: u8, params: &SuctionPara
     // of a hinge bin. Only specks of noise (under 2 x 2 working pixels) are dropped here; whether
     // the cup fits is the pose check's call.
     let min_area = 4.0 * params.working_resolution * params.working_resolution;
-    let regions = segment::regions(cloud, normals, &mut labels, count, min_area);
+    let regions = segment::regions(cloud, terms, &mut labels, count, min_area);
     let segmented = Instant::now();
     let hand = ToolEnvelope { seal_tolerance, ..ToolEnvelope::of(params) };
     let max_angle = params.max_approach_angle_deg.to_radians();
@@ -397,8 +417,8 @@ fn flat_level(surface: &Surface, threshold: f64, level: u8, params: &SuctionPara
             // The walk tries at most `max_trials` pixels, best first: only those are kept.
             let scores = score::best_of_region(
                 cloud,
-                normals,
                 variance,
+                terms,
                 edge_distance,
                 region,
                 top_z,

@@ -20,6 +20,7 @@ use std::cmp::Ordering;
 
 use super::params::{SuctionParams, TieBreak};
 use super::segment::Region;
+use super::terms::PixelTerms;
 use super::working::Cloud;
 
 /// The metrics and grade score of one pixel.
@@ -61,7 +62,7 @@ pub(super) fn better(a: &PixelScore, b: &PixelScore, tie: TieBreak) -> Ordering 
 
 /// +1 for grade A, -1 for grade C, 0 for B.
 #[inline]
-fn grade(x: f64, a: f64, c: f64) -> i8 {
+pub(super) fn grade(x: f64, a: f64, c: f64) -> i8 {
     if x <= a {
         1
     } else if x > c {
@@ -97,62 +98,156 @@ pub(super) fn score_region(
     top_z: f32,
     params: &SuctionParams,
 ) -> Vec<PixelScore> {
-    let grader = Grader::new(cloud, normals, variance, region, top_z, params);
-    region.pixels.iter().map(|&index| grader.score(index, edge_distance[index as usize])).collect()
+    let _ = normals; // The reference computes the approach angle itself.
+    region
+        .pixels
+        .iter()
+        .map(|&index| {
+            let i = index as usize;
+            let p = cloud.points[i];
+            let c = region.centroid;
+            let (dx, dy, dz) = (p[0] as f64 - c[0], p[1] as f64 - c[1], p[2] as f64 - c[2]);
+            let dist = (dx * dx + dy * dy + dz * dz).sqrt();
+            let var = variance[i] as f64;
+            let angle = approach_angle(normals[i]);
+            let below = (p[2] - top_z).max(0.0);
+            let edge = edge_distance[i];
+            let (angle_a, angle_c) =
+                (params.approach_angle_a_deg.to_radians(), params.approach_angle_c_deg.to_radians());
+            let score = grade(dist, params.centroid_distance_a, params.centroid_distance_c)
+                + grade(var, params.variance_a, params.variance_c)
+                + grade(angle, angle_a, angle_c)
+                + grade(below as f64, params.depth_below_top_a, params.depth_below_top_c)
+                + grade(-edge as f64, -params.edge_distance_a, -params.edge_distance_c)
+                + grade(-region.area, -params.region_area_a, -params.region_area_c);
+            PixelScore {
+                index,
+                score,
+                centroid_distance: dist as f32,
+                normal_variance: var as f32,
+                approach_angle: angle as f32,
+                depth_below_top: below,
+                edge_distance: edge,
+            }
+        })
+        .collect()
 }
 
-/// What [`score_region`] computes per pixel, for one region.
+/// The largest `s` with `sqrt(s) <= a` (minus infinity when there is none): `sqrt` is correctly
+/// rounded, hence monotone, so `sqrt(s) <= a` exactly when `s <= sqrt_bound(a)`, and `sqrt(s) > a`
+/// exactly when `s > sqrt_bound(a)`. The grades of a distance are then read off its square, with
+/// no root per pixel, and come out as those of the root.
+fn sqrt_bound(a: f64) -> f64 {
+    if a.is_nan() || a < 0.0 {
+        return f64::NEG_INFINITY;
+    }
+    if a == f64::INFINITY {
+        return f64::INFINITY;
+    }
+    // Neighbouring non-negative finite floats are neighbouring bit patterns (f64::next_up is newer
+    // than the crate's MSRV).
+    let (down, up) = (|x: f64| f64::from_bits(x.to_bits() - 1), |x: f64| f64::from_bits(x.to_bits() + 1));
+    let mut s = a * a;
+    while s > 0.0 && s.sqrt() > a {
+        s = down(s);
+    }
+    while s < f64::MAX && up(s).sqrt() <= a {
+        s = up(s);
+    }
+    s
+}
+
+/// What [`score_region`] computes per pixel, for one region (the angle terms read from
+/// [`PixelTerms`]).
 struct Grader<'a> {
     cloud: &'a Cloud,
-    normals: &'a [[f32; 3]],
     variance: &'a [f32],
+    terms: &'a PixelTerms,
     centroid: [f64; 3],
     top_z: f32,
     params: &'a SuctionParams,
-    /// Approach-angle thresholds A and C (radians).
-    angle: (f64, f64),
     area_grade: i8,
+    /// The centroid-distance thresholds A and C on the squared distance ([`sqrt_bound`]).
+    squared_centroid: (f64, f64),
 }
 
 impl<'a> Grader<'a> {
     fn new(
         cloud: &'a Cloud,
-        normals: &'a [[f32; 3]],
         variance: &'a [f32],
+        terms: &'a PixelTerms,
         region: &Region,
         top_z: f32,
         params: &'a SuctionParams,
     ) -> Self {
-        let angle = (params.approach_angle_a_deg.to_radians(), params.approach_angle_c_deg.to_radians());
         // Larger is better: the negated area against the negated thresholds.
         let area_grade = grade(-region.area, -params.region_area_a, -params.region_area_c);
-        Grader { cloud, normals, variance, centroid: region.centroid, top_z, params, angle, area_grade }
+        let squared_centroid = (sqrt_bound(params.centroid_distance_a), sqrt_bound(params.centroid_distance_c));
+        Grader { cloud, variance, terms, centroid: region.centroid, top_z, params, area_grade, squared_centroid }
+    }
+
+    /// The squared distance of pixel `i`'s point to the centroid (the same float whose root
+    /// [`Grader::score`] reports).
+    #[inline]
+    fn squared_centroid_distance(&self, i: usize) -> f64 {
+        let p = self.cloud.points[i];
+        let c = self.centroid;
+        let (dx, dy, dz) = (p[0] as f64 - c[0], p[1] as f64 - c[1], p[2] as f64 - c[2]);
+        dx * dx + dy * dy + dz * dz
+    }
+
+    /// The grades of every metric but the edge distance: the cheap ones (no root, no division).
+    #[inline]
+    fn grades_but_edge(&self, i: usize) -> i8 {
+        let params = self.params;
+        let d2 = self.squared_centroid_distance(i);
+        let centroid = if d2 <= self.squared_centroid.0 {
+            1
+        } else if d2 > self.squared_centroid.1 {
+            -1
+        } else {
+            0
+        };
+        let below = (self.cloud.points[i][2] - self.top_z).max(0.0);
+        centroid
+            + grade(self.variance[i] as f64, params.variance_a, params.variance_c)
+            + self.terms.angle_grade[i]
+            + grade(below as f64, params.depth_below_top_a, params.depth_below_top_c)
+            + self.area_grade
+    }
+
+    /// Whether pixel `i`'s tie-break metric is no smaller than `bound`'s (whose squared centroid
+    /// distance is `bound_d2`), without computing its root: then, at the bound's score, `i` is not
+    /// better than it. The centroid distance compares by its square (the root and the rounding to
+    /// f32 are monotone); the other two metrics are the stored floats themselves.
+    #[inline]
+    fn tie_no_smaller(&self, i: usize, bound: &PixelScore, bound_d2: f64) -> bool {
+        match self.params.tie_break {
+            TieBreak::CentroidDistance => self.squared_centroid_distance(i) >= bound_d2,
+            TieBreak::NormalVariance => self.variance[i].total_cmp(&bound.normal_variance) != Ordering::Less,
+            TieBreak::ApproachAngle => self.terms.angle[i].total_cmp(&bound.approach_angle) != Ordering::Less,
+        }
+    }
+
+    /// The grade of an edge distance (larger is better: the negated distance against the negated
+    /// thresholds).
+    #[inline]
+    fn edge_grade(&self, edge: f32) -> i8 {
+        grade(-edge as f64, -self.params.edge_distance_a, -self.params.edge_distance_c)
     }
 
     #[inline]
     fn score(&self, index: u32, edge: f32) -> PixelScore {
-        let params = self.params;
         let i = index as usize;
         let p = self.cloud.points[i];
-        let c = self.centroid;
-        let (dx, dy, dz) = (p[0] as f64 - c[0], p[1] as f64 - c[1], p[2] as f64 - c[2]);
-        let dist = (dx * dx + dy * dy + dz * dz).sqrt();
-        let var = self.variance[i] as f64;
-        let angle = approach_angle(self.normals[i]);
+        let dist = self.squared_centroid_distance(i).sqrt();
         let below = (p[2] - self.top_z).max(0.0);
-        let score = grade(dist, params.centroid_distance_a, params.centroid_distance_c)
-            + grade(var, params.variance_a, params.variance_c)
-            + grade(angle, self.angle.0, self.angle.1)
-            + grade(below as f64, params.depth_below_top_a, params.depth_below_top_c)
-            // Larger is better: the negated distance against the negated thresholds.
-            + grade(-edge as f64, -params.edge_distance_a, -params.edge_distance_c)
-            + self.area_grade;
         PixelScore {
             index,
-            score,
+            score: self.grades_but_edge(i) + self.edge_grade(edge),
             centroid_distance: dist as f32,
-            normal_variance: var as f32,
-            approach_angle: angle as f32,
+            normal_variance: self.variance[i],
+            approach_angle: self.terms.angle[i],
             depth_below_top: below,
             edge_distance: edge,
         }
@@ -166,11 +261,17 @@ impl<'a> Grader<'a> {
 ///
 /// A flat floor is one region of a whole frame: this keeps at most `2 keep` scores at a time (a
 /// selection when the buffer fills), and skips a pixel no better than the worst kept one.
+///
+/// Once the bound exists, a pixel is first graded on the cheap metrics alone (the centroid distance
+/// by its square, see [`sqrt_bound`]; the approach angle read from `terms`): when even an A on the
+/// edge distance would leave its score below the bound's, it cannot be among the best, and neither
+/// its edge distance nor its metrics' values are computed. On a floor filling the frame nearly every
+/// pixel is settled so.
 #[allow(clippy::too_many_arguments)] // the inputs of `score_region` and the walk's two limits
 pub(super) fn best_of_region(
     cloud: &Cloud,
-    normals: &[[f32; 3]],
     variance: &[f32],
+    terms: &PixelTerms,
     edge: impl Fn(usize) -> f32,
     region: &Region,
     top_z: f32,
@@ -182,16 +283,43 @@ pub(super) fn best_of_region(
         return Vec::new();
     }
     let tie = params.tie_break;
-    let grader = Grader::new(cloud, normals, variance, region, top_z, params);
+    let grader = Grader::new(cloud, variance, terms, region, top_z, params);
     let mut kept: Vec<PixelScore> = Vec::with_capacity((2 * keep).min(region.pixels.len()));
     // The worst of the best `keep` seen so far (once there were that many): a pixel not better than
     // it can never be among the best.
     let mut bound: Option<PixelScore> = None;
+    // The bound's squared centroid distance, for `Grader::tie_no_smaller`.
+    let mut bound_d2 = 0.0;
+    debug_assert!(region.pixels.windows(2).all(|p| p[0] < p[1]), "a region's pixels in raster order");
     for &index in &region.pixels {
-        let s = grader.score(index, edge(index as usize));
-        if (s.approach_angle as f64) > max_angle {
+        let i = index as usize;
+        if (terms.angle[i] as f64) > max_angle {
             continue;
         }
+        let e = match bound {
+            Some(b) => {
+                // A lower score is worse whatever the tie-break: settled without the metrics. At
+                // the bound's score, so is a tie-break metric no smaller than the bound's: the
+                // pixels come in raster order, so `i` comes after the bound's pixel and loses a full
+                // tie on the index.
+                let partial = grader.grades_but_edge(i);
+                if partial + 1 < b.score {
+                    continue;
+                }
+                let no_better_tie = grader.tie_no_smaller(i, &b, bound_d2);
+                if partial + 1 == b.score && no_better_tie {
+                    continue;
+                }
+                let e = edge(i);
+                let score = partial + grader.edge_grade(e);
+                if score < b.score || (score == b.score && no_better_tie) {
+                    continue;
+                }
+                e
+            }
+            None => edge(i),
+        };
+        let s = grader.score(index, e);
         if bound.is_some_and(|b| better(&s, &b, tie) != Ordering::Less) {
             continue;
         }
@@ -200,6 +328,7 @@ pub(super) fn best_of_region(
             kept.select_nth_unstable_by(keep - 1, |a, b| better(a, b, tie));
             kept.truncate(keep);
             bound = Some(kept[keep - 1]);
+            bound_d2 = grader.squared_centroid_distance(kept[keep - 1].index as usize);
         }
     }
     if kept.len() > keep {
@@ -251,10 +380,33 @@ mod tests {
             slow.retain(|s| (s.approach_angle as f64) <= max_angle);
             slow.sort_by(|a, b| better(a, b, tie_break));
             slow.truncate(keep);
+            let terms = PixelTerms::of(&cloud, &normals, &vec![true; n], &params);
             let fast =
-                best_of_region(&cloud, &normals, &variance, |i| edge[i], &region, top, &params, max_angle, keep);
+                best_of_region(&cloud, &variance, &terms, |i| edge[i], &region, top, &params, max_angle, keep);
             prop_assert_eq!(fast, slow);
         }
+    }
+
+    proptest! {
+        // The grades read off the square are those of the root, also at the thresholds' own squares
+        // and their neighbouring floats.
+        #[test]
+        fn squares_against_the_sqrt_bound_compare_as_their_roots(a in 0.0f64..0.2, s in 0.0f64..0.05, ulps in -3i64..4) {
+            let near = f64::from_bits(((a * a).to_bits() as i64 + ulps).max(0) as u64);
+            for s in [s, near, a * a] {
+                prop_assert_eq!(s.sqrt() <= a, s <= sqrt_bound(a), "s {} a {}", s, a);
+                prop_assert_eq!(s.sqrt() > a, s > sqrt_bound(a), "s {} a {}", s, a);
+            }
+        }
+    }
+
+    #[test]
+    fn the_sqrt_bound_of_edge_values() {
+        assert_eq!(sqrt_bound(-1.0), f64::NEG_INFINITY);
+        assert_eq!(sqrt_bound(0.0), 0.0);
+        assert_eq!(sqrt_bound(f64::INFINITY), f64::INFINITY);
+        let b = sqrt_bound(0.01);
+        assert!(b.sqrt() <= 0.01 && f64::from_bits(b.to_bits() + 1).sqrt() > 0.01);
     }
 
     #[test]

@@ -5,6 +5,7 @@
 //! `z^2 cos(alpha) / (fx fy cos(beta))` square metres. Regions smaller than the cup's disc
 //! (`pi r^2`) cannot seal and are dropped; the rest are renumbered 1.. keeping their order.
 
+use super::terms::PixelTerms;
 use super::working::Cloud;
 use crate::depth::components::label_runs_4;
 
@@ -39,22 +40,24 @@ pub(super) fn pixel_area(cloud: &Cloud, index: usize, approach: [f32; 3]) -> f64
 }
 
 /// Gathers the regions of `labels` (`count` labels) whose area is at least `min_area`, renumbers
-/// `labels` in place (dropped regions become 0) and returns the regions in label order.
-pub(super) fn regions(
-    cloud: &Cloud,
-    normals: &[[f32; 3]],
-    labels: &mut [u32],
-    count: u32,
-    min_area: f64,
-) -> Vec<Region> {
-    let mut all: Vec<Region> =
-        (1..=count).map(|l| Region { label: l, pixels: Vec::new(), area: 0.0, centroid: [0.0; 3] }).collect();
+/// `labels` in place (dropped regions become 0) and returns the regions in label order. Every
+/// labelled pixel must be one `terms` were computed for (it reads their areas).
+pub(super) fn regions(cloud: &Cloud, terms: &PixelTerms, labels: &mut [u32], count: u32, min_area: f64) -> Vec<Region> {
+    // Sized first: a floor is one region of the whole frame, and growing its list by doubling
+    // copied it over and over.
+    let mut sizes = vec![0usize; count as usize + 1];
+    for &l in labels.iter() {
+        sizes[l as usize] += 1;
+    }
+    let mut all: Vec<Region> = (1..=count)
+        .map(|l| Region { label: l, pixels: Vec::with_capacity(sizes[l as usize]), area: 0.0, centroid: [0.0; 3] })
+        .collect();
     for (i, &l) in labels.iter().enumerate() {
         if l == 0 {
             continue;
         }
         let r = &mut all[l as usize - 1];
-        let a = pixel_area(cloud, i, normals[i]);
+        let a = terms.area[i];
         let p = cloud.points[i];
         r.pixels.push(i as u32);
         r.area += a;
