@@ -130,6 +130,7 @@ impl WorkspaceArgs<'_, '_> {
             background_threshold,
             background_holes_are_objects: self.background_holes_are_objects,
             floor,
+            tote: None,
         };
         ws.validate(w, h).map_err(lib_err)?;
         Ok(ws)

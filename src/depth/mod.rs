@@ -3,7 +3,7 @@
 //! pixels are objects.
 //!
 //! One job per file: `read` (format detection and dispatch), `png16`, `tiff_f32`, `npy`, `pfm` (the
-//! decoders), `mask_io`, `write`, `intrinsics_io`, `background`, `floor`, `workspace`.
+//! decoders), `mask_io`, `write`, `intrinsics_io`, `background`, `floor`, `tote` (the bin found in the frame), `workspace`.
 
 mod background;
 // Connected components, shared with the estimators' stages.
@@ -18,6 +18,7 @@ mod pfm;
 mod png16;
 mod read;
 mod tiff_f32;
+mod tote;
 mod workspace;
 mod write;
 
@@ -28,5 +29,6 @@ pub use map::{DepthMap, Mask};
 pub use mask_io::read_mask;
 pub use png16::{read_png_header, PngHeader};
 pub use read::{read_depth, sniff_format, DepthFormat, ReadOptions, MIN_SIDE};
+pub use tote::{find_tote, Tote, ToteFinder, Wall, RIM_DEPTH, RIM_REACH};
 pub use workspace::{parse_roi, Workspace};
 pub use write::{quantise_u16, write_depth_npy, write_depth_pfm, write_depth_png16};

@@ -8,11 +8,15 @@
 //! - its depth is inside `[min_depth, max_depth]`;
 //! - it is foreground against the background frame (see [`super::background`] for the rule at
 //!   background holes);
-//! - it is more than `floor.threshold` in front of the floor plane (see [`super::floor`]).
+//! - it is more than `floor.threshold` in front of the floor plane (see [`super::floor`]);
+//! - it lies inside the tote found in the frame, or in the background frame when one is given
+//!   (`--bin auto`, see [`super::tote`]).
 //!
 //! The floor plane is fitted to the readings inside ROI and mask only, *before* background
 //! subtraction and the depth range: those criteria may well have removed the floor already, and a
-//! plane fitted to the remaining object pixels would be an object's face.
+//! plane fitted to the remaining object pixels would be an object's face. The tote is found in the
+//! ROI and mask's readings of the background frame when there is one (the empty bin: no object hides
+//! its walls) and its walls refitted to the frame (the tote may have moved since), else in the frame.
 //!
 //! Errors name the fields `workspace.roi`, `workspace.mask`, ..., `floor.threshold`; the CLI and
 //! Python name them as their users typed them (`--roi`, `roi=`).
@@ -21,6 +25,7 @@ use super::background::foreground;
 use super::floor::{fit_floor, in_front_of_plane, FloorRemoval, PlaneFit};
 use super::intrinsics::Intrinsics;
 use super::map::{DepthMap, Mask};
+use super::tote::{find_tote, Tote, ToteFinder};
 use crate::error::{Error, Result};
 
 /// Which pixels are objects; every criterion is optional (none = every pixel with a reading).
@@ -43,6 +48,8 @@ pub struct Workspace {
     pub background_holes_are_objects: bool,
     /// Remove the dominant plane (the bin floor) and everything behind it.
     pub floor: Option<FloorRemoval>,
+    /// Find the tote (floor, walls, rim) and keep only what lies inside it (`--bin auto`).
+    pub tote: Option<ToteFinder>,
 }
 
 impl Default for Workspace {
@@ -58,6 +65,7 @@ impl Default for Workspace {
             background_threshold: 0.02,
             background_holes_are_objects: false,
             floor: None,
+            tote: None,
         }
     }
 }
@@ -133,6 +141,9 @@ impl Workspace {
         if let Some(f) = &self.floor {
             f.validate()?;
         }
+        if let Some(t) = &self.tote {
+            t.validate()?;
+        }
         Ok(())
     }
 
@@ -160,6 +171,24 @@ impl Workspace {
         }
     }
 
+    /// The tote this workspace keeps objects inside, if `tote` is set: found in the background
+    /// frame when there is one and its walls then moved to where `depth` shows them
+    /// ([`Tote::refined_to`]), else found in `depth`.
+    pub fn tote(&self, depth: &DepthMap, k: &Intrinsics) -> Result<Option<Tote>> {
+        self.validate(depth.width(), depth.height())?;
+        k.check_size(depth.width(), depth.height())?;
+        match &self.tote {
+            Some(t) => match &self.background {
+                Some(bg) => {
+                    let tote = find_tote(bg, k, &self.spatial_selection(bg), t)?;
+                    Ok(Some(tote.refined_to(depth, k, &self.spatial_selection(depth), t)))
+                }
+                None => find_tote(depth, k, &self.spatial_selection(depth), t).map(Some),
+            },
+            None => Ok(None),
+        }
+    }
+
     /// The object mask of `depth` (see the module docs for the criteria). `k` must be the
     /// intrinsics of `depth` (it is used to lift pixels to 3D for the floor plane).
     pub fn object_mask(&self, depth: &DepthMap, k: &Intrinsics) -> Result<Mask> {
@@ -178,6 +207,9 @@ impl Workspace {
             for (m, &z) in mask.data_mut().iter_mut().zip(depth.data()) {
                 *m = *m && z >= lo && z <= hi;
             }
+        }
+        if let Some(tote) = self.tote(depth, k)? {
+            mask = mask.and(&tote.inside(depth, k))?;
         }
         if let Some(bg) = &self.background {
             mask = mask.and(&foreground(depth, bg, self.background_threshold, self.background_holes_are_objects))?;
