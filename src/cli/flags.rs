@@ -20,6 +20,7 @@ fn flag_of(field: &str) -> Option<&'static str> {
         "workspace.background" => "--background",
         "workspace.background_threshold" => "--background-threshold",
         "workspace.bin" => "--bin",
+        "workspace.bin_margin" => "--bin-margin",
         "floor.threshold" => "--remove-floor",
         "floor.seed" => "--seed",
         "output" => "--output",

@@ -6,7 +6,7 @@ use std::path::{Path, PathBuf};
 use clap::Args;
 use grasptune::depth::{
     intrinsics_from_flags, read_depth, read_intrinsics, read_mask, DepthMap, FloorRemoval, Intrinsics, Mask,
-    ReadOptions, Workspace,
+    ReadOptions, ToteFinder, Workspace,
 };
 use grasptune::objective::{bin_workspace, EvalOptions};
 use grasptune::sim::{BinSpec, Camera, Cell};
@@ -98,6 +98,24 @@ fn parse_roi(s: &str) -> std::result::Result<[usize; 4], String> {
     Ok(roi)
 }
 
+/// What `--bin` names: the tote found in the frame, or a cell file's bin.
+#[derive(Debug, Clone, PartialEq)]
+pub(super) enum BinArg {
+    /// `--bin auto`: find the tote's floor, walls and rim in the frame (or the --background frame).
+    Auto,
+    /// `--bin CELL.toml`: the cell's bin and camera.
+    Cell(PathBuf),
+}
+
+/// Parses `auto` or a cell file's path (a file named `auto` is `./auto`).
+fn parse_bin(s: &str) -> std::result::Result<BinArg, String> {
+    match s {
+        "auto" => Ok(BinArg::Auto),
+        "" => Err("expected `auto` or a cell file (CELL.toml)".into()),
+        path => Ok(BinArg::Cell(PathBuf::from(path))),
+    }
+}
+
 /// Which pixels are objects: the workspace flags.
 #[derive(Args, Debug, Clone)]
 pub(super) struct WorkspaceArgs {
@@ -126,14 +144,20 @@ pub(super) struct WorkspaceArgs {
     /// Find the bin floor as the dominant plane (RANSAC) and treat points within M of it as background.
     #[arg(long, value_name = "M")]
     pub remove_floor: Option<f32>,
-    /// Seed of the floor RANSAC.
+    /// Seed of the floor and tote RANSAC.
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
-    /// A cell file (CELL.toml) whose bin and camera say where the bin's inside is: readings on
-    /// its floor or walls, or outside it, are not objects (3 mm margins, as `eval` masks
-    /// simulated bins). The cell's camera must have the frame's intrinsics.
-    #[arg(long, value_name = "CELL.toml")]
-    pub bin: Option<PathBuf>,
+    /// `auto`: find the tote (floor, walls, rim) in the frame, or in the --background frame when
+    /// given, and keep only what lies inside it by --bin-margin. Or a cell file (CELL.toml) whose bin
+    /// and camera say where the bin's inside is (3 mm margins, as `eval` masks simulated bins; the
+    /// cell's camera must have the frame's intrinsics). Readings on the floor or walls, or outside
+    /// the bin, are not objects.
+    #[arg(long, value_name = "auto|CELL.toml", value_parser = parse_bin)]
+    pub bin: Option<BinArg>,
+    /// With --bin auto: how far inside the tote's floor and walls an object must be (metres; 0.01
+    /// covers the sensor's noise and the pixels mixing rim and floor at the wall's edges).
+    #[arg(long, value_name = "M")]
+    pub bin_margin: Option<f32>,
 }
 
 /// The bin of a `--bin` cell file and the camera that sees it: a mask of the bin's inside per frame.
@@ -171,7 +195,8 @@ impl BinGeometry {
     }
 }
 
-/// The workspace the flags describe: the library's criteria and, with `--bin`, the cell's bin.
+/// The workspace the flags describe: the library's criteria (with `--bin auto`, the tote found in
+/// the frame) and, with `--bin CELL.toml`, the cell's bin.
 pub(super) struct FrameWorkspace {
     /// ROI, mask, depth range, background, floor.
     criteria: Workspace,
@@ -212,6 +237,14 @@ impl WorkspaceArgs {
             None => None,
         };
         let floor = self.remove_floor.map(|threshold| FloorRemoval { seed: self.seed, ..FloorRemoval::new(threshold) });
+        if self.bin_margin.is_some() && self.bin != Some(BinArg::Auto) {
+            return Err(Error::Usage("--bin-margin applies to --bin auto only".into()));
+        }
+        let tote = (self.bin == Some(BinArg::Auto)).then(|| ToteFinder {
+            margin: self.bin_margin.unwrap_or(ToteFinder::default().margin),
+            seed: self.seed,
+            ..ToteFinder::default()
+        });
         let ws = Workspace {
             roi: self.roi,
             mask,
@@ -221,9 +254,13 @@ impl WorkspaceArgs {
             background_threshold: self.background_threshold,
             background_holes_are_objects: self.background_holes_are_objects,
             floor,
+            tote,
         };
         ws.validate(w, h)?;
-        let bin = self.bin.as_deref().map(BinGeometry::load).transpose()?;
+        let bin = match &self.bin {
+            Some(BinArg::Cell(path)) => Some(BinGeometry::load(path)?),
+            Some(BinArg::Auto) | None => None,
+        };
         Ok(FrameWorkspace { criteria: ws, bin })
     }
 }

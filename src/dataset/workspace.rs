@@ -15,6 +15,8 @@
 //! min_depth = 0.5                 # m
 //! max_depth = 1.0                 # m
 //! remove_floor = 0.01             # m: the dominant plane and everything behind it is not an object
+//! bin = "auto"                    # find the tote (floor, walls, rim; in `background` when given)
+//! bin_margin = 0.01               # m inside the tote's floor and walls (default 0.01)
 //! ```
 
 use std::path::Path;
@@ -22,7 +24,7 @@ use std::path::Path;
 use serde::{Deserialize, Serialize};
 
 use super::images::read_depth_png;
-use crate::depth::{read_mask, FloorRemoval, Workspace};
+use crate::depth::{read_mask, FloorRemoval, ToteFinder, Workspace};
 use crate::error::{Error, Result};
 
 /// The `[workspace]` table of `dataset.toml`; every key optional.
@@ -50,6 +52,13 @@ pub struct WorkspaceDesc {
     /// Remove the dominant plane (the bin floor) within this distance (m), and everything behind it.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub remove_floor: Option<f32>,
+    /// `"auto"`: find the tote in each frame (in the `background` frame when given) and keep only
+    /// what lies inside it (see [`crate::depth::ToteFinder`]).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub bin: Option<String>,
+    /// With `bin = "auto"`: how far inside the tote's floor and walls an object must be (m; default 0.01).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub bin_margin: Option<f32>,
 }
 
 impl WorkspaceDesc {
@@ -68,6 +77,7 @@ impl WorkspaceDesc {
             ("min_depth", self.min_depth),
             ("max_depth", self.max_depth),
             ("remove_floor", self.remove_floor),
+            ("bin_margin", self.bin_margin),
         ] {
             if let Some(x) = value {
                 if !(0.0..=100.0).contains(&x) {
@@ -75,6 +85,19 @@ impl WorkspaceDesc {
                 }
             }
         }
+        let tote = match (self.bin.as_deref(), self.bin_margin) {
+            (Some("auto"), margin) => {
+                Some(ToteFinder { margin: margin.unwrap_or(ToteFinder::default().margin), ..ToteFinder::default() })
+            }
+            (Some(other), _) => {
+                return Err(key(
+                    "bin",
+                    format!("expected \"auto\", got {other:?} (a cell's bin is given to eval and tune with --cell)"),
+                ))
+            }
+            (None, Some(_)) => return Err(key("bin_margin", "applies to bin = \"auto\" only".into())),
+            (None, None) => None,
+        };
         let mask = match &self.mask {
             Some(file) => Some(read_mask(&root.join(file), size.0, size.1)?),
             None => None,
@@ -92,6 +115,7 @@ impl WorkspaceDesc {
             background,
             background_threshold: self.background_threshold.unwrap_or(defaults.background_threshold),
             floor: self.remove_floor.map(FloorRemoval::new),
+            tote,
             ..defaults
         };
         // Its errors name the workspace's fields, which are this table's keys but for the floor's.
@@ -109,9 +133,21 @@ mod tests {
 
     #[test]
     fn unknown_keys_and_absurd_lengths_are_refused_naming_the_key() {
-        let err = toml::from_str::<WorkspaceDesc>("bin = \"auto\"").unwrap_err().to_string();
-        assert!(err.contains("bin"), "{err}");
+        let err = toml::from_str::<WorkspaceDesc>("bins = \"auto\"").unwrap_err().to_string();
+        assert!(err.contains("bins"), "{err}");
         let dir = tempfile::tempdir().unwrap();
+        let desc: WorkspaceDesc = toml::from_str("bin = \"cell.toml\"").unwrap();
+        let err = desc.build(dir.path(), 0.001, (10, 10)).unwrap_err().to_string();
+        assert!(err.contains("workspace.bin:") && err.contains("auto"), "{err}");
+        let desc: WorkspaceDesc = toml::from_str("bin_margin = 0.01").unwrap();
+        let err = desc.build(dir.path(), 0.001, (10, 10)).unwrap_err().to_string();
+        assert!(err.contains("workspace.bin_margin"), "{err}");
+        let desc: WorkspaceDesc = toml::from_str("bin = \"auto\"\nbin_margin = 500.0").unwrap();
+        let err = desc.build(dir.path(), 0.001, (10, 10)).unwrap_err().to_string();
+        assert!(err.contains("workspace.bin_margin"), "{err}");
+        let desc: WorkspaceDesc = toml::from_str("bin = \"auto\"\nbin_margin = 0.5").unwrap();
+        let err = desc.build(dir.path(), 0.001, (10, 10)).unwrap_err().to_string();
+        assert!(err.contains("workspace.bin_margin") && err.contains("dataset.toml"), "{err}");
         let desc = WorkspaceDesc { remove_floor: Some(f32::NAN), ..Default::default() };
         let err = desc.build(dir.path(), 0.001, (10, 10)).unwrap_err().to_string();
         assert!(err.contains("workspace.remove_floor") && err.contains("dataset.toml"), "{err}");
@@ -142,5 +178,9 @@ mod tests {
         assert_eq!(ws.roi, Some([1, 2, 8, 9]));
         assert_eq!((ws.min_depth, ws.max_depth, ws.background_threshold), (Some(0.5), Some(1.0), 0.01));
         assert_eq!(ws.floor.map(|f| f.threshold), Some(0.005));
+        assert_eq!(ws.tote, None);
+        let desc: WorkspaceDesc = toml::from_str("bin = \"auto\"\nbin_margin = 0.02").unwrap();
+        let ws = desc.build(dir.path(), 0.001, (10, 10)).unwrap();
+        assert_eq!(ws.tote.map(|t| t.margin), Some(0.02));
     }
 }
