@@ -17,5 +17,6 @@ mod part;
 mod shared_study;
 mod sim_piles;
 mod suction_scenes;
+mod tote;
 mod tune;
 mod two_finger_scenes;
