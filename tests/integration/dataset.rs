@@ -330,9 +330,19 @@ fn a_recorded_dataset_carries_its_workspace_and_eval_measures_the_objects() {
     // On 2026-12-22: 0 of 4 without the workspace (every top-1 grasp missed), 4 of 4 with it.
     assert_eq!(with.0, with.1, "every top-1 grasp on a potato with the workspace ({without:?} without it)");
     assert!(without.0 < with.0, "without the workspace: {without:?}");
+    // `bin = "auto"` instead of the ROI and the floor: the tote found in each frame does as well.
+    let auto = std::fs::read_to_string(&meta).unwrap().replace(
+        &format!("roi = [{}, {}, {}, {}]\nremove_floor = 0.006\n", roi[0], roi[1], roi[2], roi[3]),
+        "bin = \"auto\"\n",
+    );
+    std::fs::write(&meta, &auto).unwrap();
+    let ds = Dataset::open(&out).unwrap();
+    assert!(ds.meta.workspace.as_ref().is_some_and(|w| w.bin.as_deref() == Some("auto") && w.roi.is_none()));
+    let auto_result = on_objects(&ds);
+    assert_eq!(auto_result.0, auto_result.1, "every top-1 grasp on a potato with bin = \"auto\"");
     // An unknown key is refused naming it.
-    let bad = std::fs::read_to_string(&meta).unwrap() + "bin = \"auto\"\n";
+    let bad = auto + "bins = \"auto\"\n";
     std::fs::write(&meta, bad).unwrap();
     let err = Dataset::open(&out).unwrap_err().to_string();
-    assert!(err.contains("bin") && err.contains("dataset.toml"), "{err}");
+    assert!(err.contains("bins") && err.contains("dataset.toml"), "{err}");
 }
