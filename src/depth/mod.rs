@@ -29,6 +29,6 @@ pub use map::{DepthMap, Mask};
 pub use mask_io::read_mask;
 pub use png16::{read_png_header, PngHeader};
 pub use read::{read_depth, sniff_format, DepthFormat, ReadOptions, MIN_SIDE};
-pub use tote::{find_tote, Tote, ToteFinder, Wall, RIM_DEPTH, RIM_REACH};
+pub use tote::{find_tote, Tote, ToteFinder, Wall, BASE_HEIGHT, RIM_DEPTH, RIM_REACH};
 pub use workspace::{parse_roi, Workspace};
 pub use write::{quantise_u16, write_depth_npy, write_depth_pfm, write_depth_png16};

@@ -28,7 +28,8 @@
 //!    inside the face are the rim's top, and the inside begins beyond them.
 //! 6. A pixel is inside the tote when its point is more than `margin` above the floor and more than
 //!    `margin` inside every wall, and not in a wall's rim band (within [`RIM_REACH`] of the wall and
-//!    [`RIM_DEPTH`] of its top) ([`Tote::inside`]).
+//!    [`RIM_DEPTH`] of its top) or base band (as near the wall, less than [`BASE_HEIGHT`] above the
+//!    floor: the fillet where a moulded wall meets the floor) ([`Tote::inside`]).
 //!
 //! Why a 10 mm default margin: a structured-light or stereo sensor at 0.5 - 1 m reads a flat
 //! surface with 1 - 3 mm of noise, the fitted planes are off by a few mm more over a tote's flexed
@@ -76,6 +77,12 @@ pub const RIM_REACH: f64 = 0.03;
 /// object hugging a wall at its top is out of a gripper's reach anyway.
 pub const RIM_DEPTH: f64 = 0.03;
 
+/// The base band: within [`RIM_REACH`] of a wall and this high above the floor (m), a point is the
+/// rounded corner where the wall meets the floor (moulded totes have fillets of a few cm, in neither
+/// plane: on the ARC parallel-jaw view 0 without its empty frame they were a strip along each side
+/// wall).
+pub const BASE_HEIGHT: f64 = 0.03;
+
 /// The widest rim (wall thickness plus lip) a wall seen from outside is moved inward by (m).
 const MAX_RIM_WIDTH: f64 = 0.06;
 
@@ -88,7 +95,9 @@ pub struct ToteFinder {
     /// How far a wall may lean from perpendicular to the floor (degrees; default 30: totes' draft
     /// angles are a few degrees, flared bins up to about 20).
     pub max_wall_slope_deg: f32,
-    /// Lowest wall (m above the floor; default 0.03): lower planes are objects' faces.
+    /// Lowest wall (m above the floor; default 0.05: totes are taller, and a lower plane is more
+    /// likely an object's face). An object at least this tall on a floor with no tote around it can
+    /// pass for a wall: without a tote use `--remove-floor`.
     pub min_wall_height: f32,
     /// RANSAC hypotheses per plane (default 400).
     pub iterations: usize,
@@ -98,7 +107,7 @@ pub struct ToteFinder {
 
 impl Default for ToteFinder {
     fn default() -> Self {
-        ToteFinder { margin: 0.01, max_wall_slope_deg: 30.0, min_wall_height: 0.03, iterations: 400, seed: 0 }
+        ToteFinder { margin: 0.01, max_wall_slope_deg: 30.0, min_wall_height: 0.05, iterations: 400, seed: 0 }
     }
 }
 
@@ -167,14 +176,14 @@ pub struct Tote {
 impl Tote {
     /// Whether the camera-frame point `p` lies more than the margin above the floor and inside
     /// every wall, and not in a wall's rim band (within [`RIM_REACH`] of the wall and
-    /// [`RIM_DEPTH`] of its top).
+    /// [`RIM_DEPTH`] of its top) or base band (as near the wall, below [`BASE_HEIGHT`]).
     pub fn contains(&self, p: [f64; 3]) -> bool {
         let m = self.margin as f64;
         let height = self.floor.signed_distance(p);
         height > m
             && self.walls.iter().all(|w| {
                 let d = w.inside_distance(p);
-                d > m && !(d < RIM_REACH && height > w.height - RIM_DEPTH)
+                d > m && !(d < RIM_REACH && (height > w.height - RIM_DEPTH || height < BASE_HEIGHT))
             })
     }
 
@@ -537,6 +546,8 @@ mod tests {
         assert!(!tote.contains([0.18, 0.0, 0.72]), "in the rim band");
         assert!(tote.contains([0.18, 0.0, 0.8]), "below the rim band");
         assert!(tote.contains([0.16, 0.0, 0.72]), "beyond the rim band's reach");
+        assert!(!tote.contains([0.18, 0.0, 0.98]), "in the base band");
+        assert!(tote.contains([0.16, 0.0, 0.98]), "beyond the base band's reach");
     }
 
     #[test]

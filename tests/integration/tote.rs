@@ -5,7 +5,7 @@
 use std::path::Path;
 use std::process::Command;
 
-use grasptune::depth::{find_tote, DepthMap, Intrinsics, Mask, ToteFinder, Workspace};
+use grasptune::depth::{find_tote, DepthMap, Intrinsics, Mask, ToteFinder, Workspace, BASE_HEIGHT, RIM_REACH};
 use grasptune::sim::{render, Camera, Scene};
 use parry3d::math::{Pose, Rotation, Vector};
 use parry3d::shape::SharedShape;
@@ -61,8 +61,16 @@ fn with_boxes(scene: Scene) -> Scene {
 
 /// Checks the auto mask of a rendering against the truth: no environment pixel (floor, walls, rim,
 /// the table outside) is in it, nothing outside the objects is, and every object pixel more than
-/// `margin + 3 mm` above the floor is. Returns (mask pixels, object pixels, missed object pixels).
-fn check_against_truth(scene: &Scene, camera: &Camera, ws: &Workspace, margin: f32) -> (usize, usize, usize) {
+/// `margin + 3 mm` above the floor is, but those the tote's base band leaves out (within
+/// `RIM_REACH` of a wall `planes`, lower than `BASE_HEIGHT`; the boxes are far below the rim
+/// band). Returns (mask pixels, object pixels, missed object pixels).
+fn check_against_truth(
+    scene: &Scene,
+    camera: &Camera,
+    ws: &Workspace,
+    margin: f32,
+    planes: &[([f32; 3], f32)],
+) -> (usize, usize, usize) {
     let r = render(scene, camera);
     let k = camera.intrinsics;
     let mask = ws.object_mask(&r.depth, &k).unwrap();
@@ -80,7 +88,9 @@ fn check_against_truth(scene: &Scene, camera: &Camera, ws: &Workspace, margin: f
             let z = r.depth.at(u, v) as f64;
             let p = k.deproject(u as f64, v as f64, z);
             let w = camera.camera_to_world(Vector::new(p[0] as f32, p[1] as f32, p[2] as f32));
-            if w.z > margin + 0.003 {
+            let in_base_band = (w.z as f64) < BASE_HEIGHT + 0.003
+                && planes.iter().any(|(n, d)| ((dot(*n, w) + d) as f64) < RIM_REACH + 0.003);
+            if w.z > margin + 0.003 && !in_base_band {
                 objects += 1;
                 if !mask.at(u, v) {
                     missed += 1;
@@ -97,7 +107,7 @@ fn a_sloped_tote_seen_from_above_is_removed_and_the_boxes_kept() {
     let scene = with_boxes(env);
     let camera = Camera::looking_down(intrinsics(), 0.8);
     let ws = Workspace { tote: Some(ToteFinder::default()), ..Default::default() };
-    let (mask, objects, missed) = check_against_truth(&scene, &camera, &ws, 0.01);
+    let (mask, objects, missed) = check_against_truth(&scene, &camera, &ws, 0.01, &planes);
     eprintln!("downward camera: mask {mask} px, objects {objects} px, missed {missed}");
     assert!(objects > 1000, "{objects}");
     assert_eq!(missed, 0, "every object pixel above the margin is kept");
@@ -121,7 +131,7 @@ fn dot(a: [f32; 3], b: Vector) -> f32 {
 
 #[test]
 fn a_sloped_tote_seen_by_a_tilted_camera_is_removed_and_the_boxes_kept() {
-    let (env, _) = sloped_tote(0.2, 0.15, 0.15, 0.01, 15.0);
+    let (env, planes) = sloped_tote(0.2, 0.15, 0.15, 0.01, 15.0);
     let scene = with_boxes(env);
     for (tilt, az) in [(25.0f32, 0.0f32), (35.0, -90.0)] {
         let (t, a) = (tilt.to_radians(), az.to_radians());
@@ -129,7 +139,7 @@ fn a_sloped_tote_seen_by_a_tilted_camera_is_removed_and_the_boxes_kept() {
         let eye = [dist * t.sin() * a.cos(), dist * t.sin() * a.sin(), dist * t.cos()];
         let camera = Camera::looking_at(intrinsics(), eye, [0.0, 0.0, 0.0], [0.0, 0.0, 1.0]);
         let ws = Workspace { tote: Some(ToteFinder::default()), ..Default::default() };
-        let (mask, objects, missed) = check_against_truth(&scene, &camera, &ws, 0.01);
+        let (mask, objects, missed) = check_against_truth(&scene, &camera, &ws, 0.01, &planes);
         eprintln!("tilt {tilt} deg: mask {mask} px, objects {objects} px, missed {missed}");
         assert!(objects > 500, "{objects}");
         // The boxes' side faces meet the walls' planes' margins nowhere, but a tilted view sees
@@ -142,7 +152,7 @@ fn a_sloped_tote_seen_by_a_tilted_camera_is_removed_and_the_boxes_kept() {
 fn the_empty_bin_frame_is_where_the_tote_is_fitted() {
     // Boxes as tall as the walls would pass for walls in the pile frame; fitted to the empty-bin
     // frame (the background), the tote is the same as without them.
-    let (env, _) = sloped_tote(0.2, 0.15, 0.12, 0.01, 20.0);
+    let (env, planes) = sloped_tote(0.2, 0.15, 0.12, 0.01, 20.0);
     let camera = Camera::looking_down(intrinsics(), 0.8);
     let empty = render(&env, &camera).depth;
     let scene = env.clone().with_box_on_floor(1, [0.0, 0.0], [0.10, 0.08, 0.11], 0.0);
@@ -152,7 +162,7 @@ fn the_empty_bin_frame_is_where_the_tote_is_fitted() {
         background_threshold: 0.005,
         ..Default::default()
     };
-    let (_, objects, missed) = check_against_truth(&scene, &camera, &ws, 0.01);
+    let (_, objects, missed) = check_against_truth(&scene, &camera, &ws, 0.01, &planes);
     assert_eq!(missed, 0, "of {objects}");
     let k = camera.intrinsics;
     // The walls found in the empty frame, refitted to the frame, stay where they are (the box stands
