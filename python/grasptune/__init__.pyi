@@ -55,6 +55,8 @@ def detect_two_finger(
     background_holes_are_objects: bool = False,
     remove_floor: Optional[float] = None,
     floor_seed: int = 0,
+    bin: Optional[str] = None,
+    bin_margin: Optional[float] = None,
     camera_pose: Optional[npt.ArrayLike] = None,
     top: Optional[int] = None,
     **overrides: Any,
@@ -65,7 +67,8 @@ def detect_two_finger(
     Workspace (as ``grasptune detect``): ``mask`` (2-D, nonzero = may hold objects), ``roi`` (u0, v0,
     u1, v1; end exclusive), ``min_depth`` / ``max_depth`` (m), ``background`` (empty-bin depth map, m)
     with ``background_threshold`` (m, default 0.02), ``remove_floor`` (RANSAC floor plane threshold, m;
-    seeded by ``floor_seed``); ``background_holes_are_objects`` counts pixels where the background has no
+    seeded by ``floor_seed``); ``bin="auto"`` finds the tote (floor, walls, rim; in ``background`` when
+    given) and keeps only what lies ``bin_margin`` (m, default 0.01) inside it; ``background_holes_are_objects`` counts pixels where the background has no
     reading nearby as objects (default: not). ``camera_pose``: 4x4 camera-to-world matrix (world z up):
     the search runs gravity-aligned and grasps gain ``position_world``, ``approach_world`` (two-finger
     also ``closing_world``). Bad values raise ValueError / TypeError naming the keyword."""
@@ -85,6 +88,8 @@ def detect_suction(
     background_holes_are_objects: bool = False,
     remove_floor: Optional[float] = None,
     floor_seed: int = 0,
+    bin: Optional[str] = None,
+    bin_margin: Optional[float] = None,
     camera_pose: Optional[npt.ArrayLike] = None,
     top: Optional[int] = None,
     **overrides: Any,

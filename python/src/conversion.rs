@@ -39,6 +39,8 @@ fn keyword(name: &str) -> Option<String> {
         "workspace.background_threshold" => "background_threshold",
         "floor.threshold" => "remove_floor",
         "floor.seed" => "floor_seed",
+        "workspace.bin" => "bin",
+        "workspace.bin_margin" => "bin_margin",
         "synth.object" => "object",
         "synth.part" => "part",
         "synth.scenes" => "scenes",

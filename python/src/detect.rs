@@ -4,7 +4,7 @@
 use std::path::PathBuf;
 
 use grasptune::config::CellHands;
-use grasptune::depth::{read_depth, DepthMap, FloorRemoval, Intrinsics, ReadOptions, Workspace};
+use grasptune::depth::{read_depth, DepthMap, FloorRemoval, Intrinsics, ReadOptions, ToteFinder, Workspace};
 use grasptune::gravity;
 use grasptune::objective::HandParams;
 use grasptune::pose::PoseDesc;
@@ -47,6 +47,8 @@ struct WorkspaceArgs<'a, 'py> {
     background_holes_are_objects: bool,
     remove_floor: Option<f64>,
     floor_seed: u64,
+    bin: Option<&'a str>,
+    bin_margin: Option<f64>,
 }
 
 /// `roi` as (u0, v0, u1, v1): four non-negative integers (the library checks that the rectangle is
@@ -91,6 +93,22 @@ fn present<'a, 'py>(o: Option<&'a Bound<'py, PyAny>>) -> Option<&'a Bound<'py, P
 }
 
 impl WorkspaceArgs<'_, '_> {
+    /// `bin="auto"` (with `bin_margin`): the tote finder, seeded by `floor_seed` as the CLI's --seed.
+    fn tote(&self) -> PyResult<Option<ToteFinder>> {
+        match (self.bin, self.bin_margin) {
+            (Some("auto"), margin) => Ok(Some(ToteFinder {
+                margin: margin.map_or(ToteFinder::default().margin, |m| m as f32),
+                seed: self.floor_seed,
+                ..ToteFinder::default()
+            })),
+            (Some(other), _) => Err(PyValueError::new_err(format!(
+                "bin: expected \"auto\" (the tote found in the frame), got {other:?}"
+            ))),
+            (None, Some(_)) => Err(PyValueError::new_err("bin_margin: only meaningful with bin=\"auto\"")),
+            (None, None) => Ok(None),
+        }
+    }
+
     /// The workspace for a `w` x `h` frame; errors name the Python keyword. The values are checked
     /// by [`Workspace::validate`] (its errors name fields, [`lib_err`] maps them to keywords); here
     /// only what the library cannot see: Python types, numpy shapes, a threshold without background.
@@ -130,7 +148,7 @@ impl WorkspaceArgs<'_, '_> {
             background_threshold,
             background_holes_are_objects: self.background_holes_are_objects,
             floor,
-            tote: None,
+            tote: self.tote()?,
         };
         ws.validate(w, h).map_err(lib_err)?;
         Ok(ws)
@@ -210,11 +228,13 @@ fn detect_any<'py>(
 /// dominant plane (RANSAC, seeded by floor_seed) and drop points within this many metres of it and
 /// behind it (--remove-floor / --seed). background_holes_are_objects: pixels where the background has
 /// no reading nearby count as objects (--background-holes-are-objects; by default they do not).
+/// bin="auto": find the tote (floor, walls, rim; in background when given) and keep only what lies
+/// more than bin_margin metres (default 0.01) inside it (--bin auto / --bin-margin).
 /// camera_pose: 4x4 camera-to-world matrix (world z up; --camera-pose): the search runs in a
 /// gravity-aligned view and grasps gain position_world, approach_world (and closing_world).
 /// Bad values raise ValueError / TypeError naming the keyword.
 #[pyfunction]
-#[pyo3(signature = (depth, intrinsics, config=None, mask=None, *, roi=None, min_depth=None, max_depth=None, background=None, background_threshold=None, background_holes_are_objects=false, remove_floor=None, floor_seed=0, camera_pose=None, top=None, **overrides))]
+#[pyo3(signature = (depth, intrinsics, config=None, mask=None, *, roi=None, min_depth=None, max_depth=None, background=None, background_threshold=None, background_holes_are_objects=false, remove_floor=None, floor_seed=0, bin=None, bin_margin=None, camera_pose=None, top=None, **overrides))]
 #[allow(clippy::too_many_arguments)]
 pub(crate) fn detect_two_finger<'py>(
     py: Python<'py>,
@@ -230,6 +250,8 @@ pub(crate) fn detect_two_finger<'py>(
     background_holes_are_objects: bool,
     remove_floor: Option<f64>,
     floor_seed: u64,
+    bin: Option<&str>,
+    bin_margin: Option<f64>,
     camera_pose: Option<&Bound<'py, PyAny>>,
     top: Option<usize>,
     overrides: Option<&Bound<'py, PyDict>>,
@@ -244,6 +266,8 @@ pub(crate) fn detect_two_finger<'py>(
         background_holes_are_objects,
         remove_floor,
         floor_seed,
+        bin,
+        bin_margin,
     };
     detect_any(py, Hand::TwoFinger, depth, intrinsics, config, ws, camera_pose, top, overrides)
 }
@@ -252,7 +276,7 @@ pub(crate) fn detect_two_finger<'py>(
 /// (rank, u, v, position [m], score, approach [unit vector, camera frame], region, area [m^2], ...).
 /// Arguments as for `detect_two_finger`; overrides are keys of the [suction] table, e.g. cup_radius=0.01.
 #[pyfunction]
-#[pyo3(signature = (depth, intrinsics, config=None, mask=None, *, roi=None, min_depth=None, max_depth=None, background=None, background_threshold=None, background_holes_are_objects=false, remove_floor=None, floor_seed=0, camera_pose=None, top=None, **overrides))]
+#[pyo3(signature = (depth, intrinsics, config=None, mask=None, *, roi=None, min_depth=None, max_depth=None, background=None, background_threshold=None, background_holes_are_objects=false, remove_floor=None, floor_seed=0, bin=None, bin_margin=None, camera_pose=None, top=None, **overrides))]
 #[allow(clippy::too_many_arguments)]
 pub(crate) fn detect_suction<'py>(
     py: Python<'py>,
@@ -268,6 +292,8 @@ pub(crate) fn detect_suction<'py>(
     background_holes_are_objects: bool,
     remove_floor: Option<f64>,
     floor_seed: u64,
+    bin: Option<&str>,
+    bin_margin: Option<f64>,
     camera_pose: Option<&Bound<'py, PyAny>>,
     top: Option<usize>,
     overrides: Option<&Bound<'py, PyDict>>,
@@ -282,6 +308,8 @@ pub(crate) fn detect_suction<'py>(
         background_holes_are_objects,
         remove_floor,
         floor_seed,
+        bin,
+        bin_margin,
     };
     detect_any(py, Hand::Suction, depth, intrinsics, config, ws, camera_pose, top, overrides)
 }

@@ -75,6 +75,35 @@ def test_remove_floor_leaves_only_the_box():
     assert grasps and all(abs(g["position"][2] - 0.76) < 0.01 for g in grasps)
 
 
+def synthetic_tote_frame():
+    """A box 4 cm tall on the floor of a tote with vertical walls 15 cm tall, seen from 0.8 m above
+    its floor's centre (320x240, f 285): closed form, ray by ray."""
+    h, w, f = 240, 320, 285.0
+    u = (np.arange(w) - 159.5) / f
+    v = (np.arange(h) - 119.5) / f
+    ru, rv = np.meshgrid(u, v)
+    depth = np.full((h, w), 0.8)
+    # Walls at |x| = 0.2, |y| = 0.15 from z = 0.65 to 0.8 (camera frame, z down to the floor): a ray
+    # meets the wall x = 0.2 at z = 0.2 / rx when that lies in [0.65, 0.8].
+    for r, half in ((ru, 0.2), (rv, 0.15)):
+        with np.errstate(divide="ignore"):
+            z = half / np.abs(r)
+        hit = (z >= 0.65) & (z <= 0.8)
+        depth = np.where(hit, np.minimum(depth, z), depth)
+    box = (np.abs(ru * 0.76) < 0.04) & (np.abs(rv * 0.76) < 0.03)
+    depth[box] = 0.76
+    k = dict(fx=f, fy=f, cx=159.5, cy=119.5, width=w, height=h)
+    return depth.astype(np.float32), k
+
+
+def test_bin_auto_keeps_only_what_lies_inside_the_tote():
+    depth, k = synthetic_tote_frame()
+    everything = grasptune.detect_suction(depth, k)
+    assert any(abs(g["position"][2] - 0.76) > 0.01 for g in everything), "floor and walls are targets"
+    grasps = grasptune.detect_suction(depth, k, bin="auto")
+    assert grasps and all(abs(g["position"][2] - 0.76) < 0.005 for g in grasps)
+
+
 def test_roi_and_depth_range_restrict_the_grasps():
     depth, k = synthetic_box_frame()
     roi = (0, 0, depth.shape[1] // 2, depth.shape[0])
@@ -100,6 +129,11 @@ def test_roi_and_depth_range_restrict_the_grasps():
          "background_threshold"),
         (dict(background=np.full((240, 320), 0.8), background_threshold="far"), TypeError, "background_threshold"),
         (dict(remove_floor=0.0), ValueError, "parameter `remove_floor`"),
+        (dict(bin="cell.toml"), ValueError, "bin"),
+        (dict(bin_margin=0.01), ValueError, "bin_margin"),
+        (dict(bin="auto", bin_margin=float("nan")), ValueError, "parameter `bin_margin`"),
+        (dict(bin="auto", bin_margin=5.0), ValueError, "parameter `bin_margin`"),
+        (dict(bin="auto"), ValueError, "parameter `bin`: auto: found the floor but no tote wall"),
         (dict(remove_floor=float("inf")), ValueError, "parameter `remove_floor`"),
         (dict(remove_floor="yes"), TypeError, "remove_floor"),
         (dict(floor_seed=-1), OverflowError, "floor_seed"),
