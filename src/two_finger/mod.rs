@@ -430,6 +430,21 @@ fn all_finite(g: &TwoFingerGrasp) -> bool {
         .all(|x| x.is_finite())
 }
 
+/// The smallest value, the 1st percentile and the median of `sample` (not empty, no NaN; reordered).
+///
+/// The median is selected first: that leaves every smaller value before it, so the percentile is
+/// selected among those and the smallest among the values before that, the same order statistics
+/// in half the work of three selections over the whole (a frame of one floor samples 330 000
+/// depths at 1280x1024).
+fn nearest_near_median(sample: &mut [f32]) -> (f64, f64, f64) {
+    let index = |q: f64| ((sample.len() - 1) as f64 * q).round() as usize;
+    let (at_median, at_near) = (index(0.5), index(0.01));
+    let median = *sample.select_nth_unstable_by(at_median, f32::total_cmp).1;
+    let near = *sample[..=at_median].select_nth_unstable_by(at_near, f32::total_cmp).1;
+    let nearest = sample[..=at_near].iter().copied().fold(f32::INFINITY, f32::min);
+    (nearest as f64, near as f64, median as f64)
+}
+
 /// Mask bytes scanned at a time by [`first_object`] and [`last_object`]: a block's `any` has no
 /// branch and is vectorised, so a row without objects (most of a frame's margin) costs a few
 /// instructions per block.
@@ -526,11 +541,7 @@ impl FrameDepths {
                 }
             }
         }
-        let mut pick = |q: f64| {
-            let i = ((sample.len() - 1) as f64 * q).round() as usize;
-            *sample.select_nth_unstable_by(i, f32::total_cmp).1 as f64
-        };
-        let (nearest, near, median) = (pick(0.0), pick(0.01), pick(0.5));
+        let (nearest, near, median) = nearest_near_median(&mut sample);
         Some(FrameDepths { bbox: (u0, v0, u1, v1), nearest, near, median })
     }
 }
@@ -538,8 +549,21 @@ impl FrameDepths {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use proptest::strategy::Strategy;
 
     proptest::proptest! {
+        /// The nested selections give the order statistics of the whole sample, as three
+        /// independent selections (the way they were taken before) do.
+        #[test]
+        fn nested_selections_give_the_order_statistics(
+            mut sample in proptest::collection::vec((0u16..500).prop_map(|d| 0.5 + d as f32 / 1000.0), 1..400),
+        ) {
+            let mut sorted = sample.clone();
+            sorted.sort_by(f32::total_cmp);
+            let at = |q: f64| sorted[((sorted.len() - 1) as f64 * q).round() as usize] as f64;
+            proptest::prop_assert_eq!(nearest_near_median(&mut sample), (at(0.0), at(0.01), at(0.5)));
+        }
+
         /// The block scans find what a plain scan from each end finds.
         #[test]
         fn block_scans_find_the_first_and_last_object_pixel(

@@ -74,15 +74,28 @@ impl WorkingGrid {
             |(j, (drow, orow))| {
                 for v in v0 + row_starts[j]..v0 + row_starts[j + 1] {
                     let row = &depth.row(v)[u0..u1];
-                    let mrow = mask.map(|m| &m[v * img_w + u0..v * img_w + u1]);
-                    for (k, (&z, &i)) in row.iter().zip(&cols).enumerate() {
+                    let Some(m) = mask else {
+                        // Every reading is an object: only the nearest matters, and `f32::min`
+                        // (which skips a NaN operand) keeps it without a branch per pixel.
+                        for (&z, &i) in row.iter().zip(&cols) {
+                            drow[i as usize] = drow[i as usize].min(z);
+                        }
+                        continue;
+                    };
+                    let mrow = &m[v * img_w + u0..v * img_w + u1];
+                    for ((&z, &i), &o) in row.iter().zip(&cols).zip(mrow) {
                         let i = i as usize;
                         // Keep the nearest reading; an empty block (NaN) takes any reading.
                         let nearer = drow[i].is_nan() || z < drow[i];
                         if !z.is_nan() && nearer {
                             drow[i] = z;
-                            orow[i] = mrow.is_none_or(|m| m[k]);
+                            orow[i] = o;
                         }
+                    }
+                }
+                if mask.is_none() {
+                    for (o, z) in orow.iter_mut().zip(drow.iter()) {
+                        *o = !z.is_nan();
                     }
                 }
             },
@@ -180,6 +193,12 @@ mod tests {
             // NaN != NaN: compare bit patterns.
             prop_assert_eq!(g.depth.iter().map(|z| z.to_bits()).collect::<Vec<_>>(), d.iter().map(|z| z.to_bits()).collect::<Vec<_>>());
             // Both keep the first nearest reading in row-major order: the object flags agree too.
+            prop_assert_eq!(g.object, o);
+            // Without a mask every reading is an object (the branch-free path).
+            let all = Mask::new(w, h, depth.data().iter().map(|z| !z.is_nan()).collect()).unwrap();
+            let g = WorkingGrid::pool(&depth, None, roi, s);
+            let (_, d, o) = brute(&depth, &all, roi, s);
+            prop_assert_eq!(g.depth.iter().map(|z| z.to_bits()).collect::<Vec<_>>(), d.iter().map(|z| z.to_bits()).collect::<Vec<_>>());
             prop_assert_eq!(g.object, o);
         }
     }
