@@ -31,8 +31,6 @@ use crate::depth::components::label_runs_4;
 /// lower envelope along each row, in integer arithmetic (see [`Envelope`]).
 pub fn squared_distance(mask: &[bool], width: usize, height: usize) -> Vec<u32> {
     let (w, h) = (width, height);
-    // The envelope's cross products stay within i64 up to this side (module `Envelope` docs).
-    assert!(w <= MAX_SIDE && h <= MAX_SIDE, "squared_distance: a side over {MAX_SIDE} pixels");
     // Columns: vertical distance to the nearest background, borders included. On a binary input
     // this is the nearer of the background above and below: two sweeps down and up the rows, each
     // a whole row at a time (contiguous), instead of a lower envelope per column. Kept unsquared in
@@ -76,9 +74,13 @@ pub fn squared_distance(mask: &[bool], width: usize, height: usize) -> Vec<u32> 
     out
 }
 
-/// The largest image side [`squared_distance`] accepts: its cross products of `f(q) + q^2` (at most
-/// `2 MAX_SIDE^2`) and `2 (q - p)` (at most `2 MAX_SIDE`) stay below `i64::MAX`.
-const MAX_SIDE: usize = 1 << 20;
+/// `a * b` without overflow: the envelope's fractions have numerators up to `f(q) + q^2` (twice a
+/// side squared) and denominators up to twice a side, so their cross products pass `i64::MAX` once a
+/// side exceeds about a million pixels (a 64 M pixel image may be that wide); one widening multiply.
+#[inline]
+fn cross(a: i64, b: i64) -> i128 {
+    a as i128 * b as i128
+}
 
 /// Scratch space of the 1D lower-envelope transform `d(p) = min_q (p - q)^2 + f(q)` over finite `f`.
 ///
@@ -116,7 +118,7 @@ impl Envelope {
                 // s <= bound[k] (= bn / bd), both denominators positive; bound[0] is -infinity.
                 if k > 0 && {
                     let (bn, bd) = self.bounds[k];
-                    num * bd <= bn * den
+                    cross(num, bd) <= cross(bn, den)
                 } {
                     k -= 1;
                     continue;
@@ -132,7 +134,7 @@ impl Envelope {
             // Move on while the next site's interval starts before p: bound[j + 1] < p.
             while j < k && {
                 let (bn, bd) = self.bounds[j + 1];
-                bn < p as i64 * bd
+                i128::from(bn) < cross(p as i64, bd)
             } {
                 j += 1;
             }

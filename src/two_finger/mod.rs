@@ -270,11 +270,12 @@ pub fn detect(
                 })
                 .collect()
         },
-        || match wants_surfaces {
-            true => {
+        || {
+            if wants_surfaces {
                 Exposure::measure(&grid.depth, grid.width, grid.height, params.edge_threshold as f32, geom.edge.max_gap)
+            } else {
+                Exposure::default()
             }
-            false => Exposure::default(),
         },
     );
     let per_angle: Vec<AngleStats> = results.iter().map(|r| r.1).collect();
