@@ -149,6 +149,7 @@ impl WorkspaceArgs<'_, '_> {
             background_holes_are_objects: self.background_holes_are_objects,
             floor,
             tote: self.tote()?,
+            background_tote: None,
         };
         ws.validate(w, h).map_err(lib_err)?;
         Ok(ws)

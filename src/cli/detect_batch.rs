@@ -144,7 +144,10 @@ impl Session<'_> {
             let built = args
                 .frame
                 .intrinsics_for(size)
-                .and_then(|k| Ok((k, args.workspace.build(&args.frame, depth)?)))
+                .and_then(|k| {
+                    let ws = args.workspace.build(&args.frame, depth)?.for_camera(&k)?;
+                    Ok((k, ws))
+                })
                 .map_err(|e| named_by_flags(e).to_string());
             *by_size = Some((size, built));
         }

@@ -205,6 +205,12 @@ pub(super) struct FrameWorkspace {
 }
 
 impl FrameWorkspace {
+    /// This workspace for the frames of one camera (intrinsics `k`): the empty bin's tote is found
+    /// once here instead of once per frame ([`Workspace::with_background_tote`]).
+    pub(super) fn for_camera(self, k: &Intrinsics) -> Result<FrameWorkspace> {
+        Ok(FrameWorkspace { criteria: self.criteria.with_background_tote(k)?, ..self })
+    }
+
     /// The object pixels of `depth` (intrinsics `k`): every criterion, and inside the bin.
     pub(super) fn object_mask(&self, depth: &DepthMap, k: &Intrinsics) -> Result<Mask> {
         let mask = self.criteria.object_mask(depth, k)?;
@@ -255,6 +261,7 @@ impl WorkspaceArgs {
             background_holes_are_objects: self.background_holes_are_objects,
             floor,
             tote,
+            background_tote: None,
         };
         ws.validate(w, h)?;
         let bin = match &self.bin {

@@ -192,7 +192,8 @@ impl Dataset {
         let workspace = match (&meta.workspace, &meta.intrinsics) {
             (Some(desc), Some(k)) => {
                 let size = (k.width, k.height);
-                Some((size, desc.build(&root, meta.depth_scale, size)?))
+                // The empty bin's tote once for the dataset, not once per scene.
+                Some((size, desc.build(&root, meta.depth_scale, size)?.with_background_tote(k)?))
             }
             _ => None,
         };

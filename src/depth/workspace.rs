@@ -50,6 +50,10 @@ pub struct Workspace {
     pub floor: Option<FloorRemoval>,
     /// Find the tote (floor, walls, rim) and keep only what lies inside it (`--bin auto`).
     pub tote: Option<ToteFinder>,
+    /// The tote already found in `background` for frames of these intrinsics (set by
+    /// [`Workspace::with_background_tote`]; None = found again for each frame). It must be
+    /// cleared, or set again, when `background`, `roi`, `mask` or `tote` change.
+    pub background_tote: Option<(Intrinsics, Tote)>,
 }
 
 impl Default for Workspace {
@@ -66,6 +70,7 @@ impl Default for Workspace {
             background_holes_are_objects: false,
             floor: None,
             tote: None,
+            background_tote: None,
         }
     }
 }
@@ -171,22 +176,44 @@ impl Workspace {
         }
     }
 
+    /// This workspace with the tote of its background frame found once, for frames of intrinsics
+    /// `k`: a batch of frames or a dataset's scenes share one camera and one empty bin, so each
+    /// frame then only has the walls refitted to it. Unchanged without `tote` or `background`.
+    pub fn with_background_tote(mut self, k: &Intrinsics) -> Result<Workspace> {
+        self.background_tote = None;
+        if let (Some(t), Some(bg)) = (&self.tote, &self.background) {
+            self.validate(bg.width(), bg.height())?;
+            k.check_size(bg.width(), bg.height())?;
+            let tote = find_tote(bg, k, &self.spatial_selection(bg), t)?;
+            self.background_tote = Some((*k, tote));
+        }
+        Ok(self)
+    }
+
     /// The tote this workspace keeps objects inside, if `tote` is set: found in the background
-    /// frame when there is one and its walls then moved to where `depth` shows them
-    /// ([`Tote::refined_to`]), else found in `depth`.
+    /// frame when there is one (or taken from [`Workspace::with_background_tote`]) and its walls
+    /// then moved to where `depth` shows them ([`Tote::refined_to`]), else found in `depth`.
     pub fn tote(&self, depth: &DepthMap, k: &Intrinsics) -> Result<Option<Tote>> {
         self.validate(depth.width(), depth.height())?;
         k.check_size(depth.width(), depth.height())?;
-        match &self.tote {
-            Some(t) => match &self.background {
-                Some(bg) => {
-                    let tote = find_tote(bg, k, &self.spatial_selection(bg), t)?;
-                    Ok(Some(tote.refined_to(depth, k, &self.spatial_selection(depth), t)))
-                }
-                None => find_tote(depth, k, &self.spatial_selection(depth), t).map(Some),
-            },
-            None => Ok(None),
-        }
+        self.checked_tote(depth, k)
+    }
+
+    /// [`Workspace::tote`] for a `depth` and `k` already checked against this workspace.
+    fn checked_tote(&self, depth: &DepthMap, k: &Intrinsics) -> Result<Option<Tote>> {
+        let Some(t) = &self.tote else { return Ok(None) };
+        let Some(bg) = &self.background else {
+            return find_tote(depth, k, &self.spatial_selection(depth), t).map(Some);
+        };
+        let found;
+        let empty_bin = match &self.background_tote {
+            Some((for_k, tote)) if for_k == k => tote,
+            _ => {
+                found = find_tote(bg, k, &self.spatial_selection(bg), t)?;
+                &found
+            }
+        };
+        Ok(Some(empty_bin.refined_to(depth, k, &self.spatial_selection(depth), t)))
     }
 
     /// The object mask of `depth` (see the module docs for the criteria). `k` must be the
@@ -208,7 +235,7 @@ impl Workspace {
                 *m = *m && z >= lo && z <= hi;
             }
         }
-        if let Some(tote) = self.tote(depth, k)? {
+        if let Some(tote) = self.checked_tote(depth, k)? {
             mask = mask.and(&tote.inside(depth, k))?;
         }
         if let Some(bg) = &self.background {

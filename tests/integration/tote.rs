@@ -177,6 +177,37 @@ fn the_empty_bin_frame_is_where_the_tote_is_fitted() {
 }
 
 #[test]
+fn the_empty_bin_tote_found_once_gives_what_finding_it_per_frame_gives() {
+    // A batch or a dataset finds the empty bin's tote once (`with_background_tote`); each frame's
+    // mask and tote must be what finding it again for that frame gives, and frames of another
+    // camera must not use it.
+    let (env, _) = sloped_tote(0.2, 0.15, 0.12, 0.01, 20.0);
+    let camera = Camera::looking_down(intrinsics(), 0.8);
+    let empty = render(&env, &camera).depth;
+    let per_frame = Workspace {
+        tote: Some(ToteFinder::default()),
+        background: Some(empty.clone()),
+        background_threshold: 0.005,
+        ..Default::default()
+    };
+    let k = camera.intrinsics;
+    let once = per_frame.clone().with_background_tote(&k).unwrap();
+    assert!(once.background_tote.is_some());
+    for (i, size) in [[0.10, 0.08, 0.11], [0.05, 0.05, 0.03]].into_iter().enumerate() {
+        let frame = render(&env.clone().with_box_on_floor(1, [0.02 * i as f32, 0.0], size, 0.3), &camera).depth;
+        assert_eq!(once.tote(&frame, &k).unwrap(), per_frame.tote(&frame, &k).unwrap());
+        assert_eq!(once.object_mask(&frame, &k).unwrap(), per_frame.object_mask(&frame, &k).unwrap());
+    }
+    // Another camera (a shifted principal point): the stored tote is not used.
+    let other = Intrinsics { cx: k.cx + 7.0, ..k };
+    let frame = render(&env, &camera).depth;
+    assert_eq!(once.tote(&frame, &other).unwrap(), per_frame.tote(&frame, &other).unwrap());
+    // Without a background there is nothing to store.
+    let no_background = Workspace { background: None, ..per_frame };
+    assert_eq!(no_background.with_background_tote(&k).unwrap().background_tote, None);
+}
+
+#[test]
 fn a_frame_without_walls_is_an_error_naming_the_flag() {
     let camera = Camera::looking_down(intrinsics(), 0.8);
     let scene = Scene::new().with_floor().with_box_on_floor(1, [0.0, 0.0], [0.08, 0.06, 0.02], 0.0);
