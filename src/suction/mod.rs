@@ -13,8 +13,9 @@
 //!    regular level, and the centroid grade would put the cup on it). The regular threshold and the
 //!    seal tolerance are floored at what the frame's own depth noise gives a plane (`noise.rs`);
 //! 3. [`watershed`] + `segment.rs`: connected flat areas, split at necks by a distance-transform marker
-//!    watershed (small enclosed dropout holes filled first, so a hole does not split a face), areas
-//!    smaller than the cup dropped;
+//!    watershed (small enclosed dropout holes filled first, so a hole does not split a face), specks
+//!    under 2 x 2 working pixels dropped, and at the strict level regions smaller than one variance
+//!    window (under noise those are where the noise happened to be low, not a face's core);
 //! 4. `score.rs`: per-pixel grades A / B / C of distance to centroid, normal variance, approach angle,
 //!    depth below the top of the pile, distance inside the flat area and the flat area's size,
 //!    score = #A - #C;
@@ -268,6 +269,7 @@ pub fn detect(
         objects_rect,
         z_ref,
         seal_tolerance,
+        variance_half,
     };
     // The two levels share only read-only inputs: they run side by side (the watershed within a
     // level is sequential, so this is what overlaps the segmentation of the two).
@@ -372,13 +374,15 @@ struct Surface<'a> {
     z_ref: f64,
     /// The seal tolerance in force: the config's, or the frame's noise floor where that is larger.
     seal_tolerance: f64,
+    /// The variance window's half-size at `z_ref` (working pixels).
+    variance_half: usize,
 }
 
 /// Watershed regions of the `flat` mask (the flat mask at one level's threshold: its pixels lie
 /// among those `surface.terms` cover), grades and the interference walk (candidates tagged with
 /// flatness `level`).
 fn flat_level(surface: &Surface, flat: Vec<bool>, level: u8, params: &SuctionParams) -> FlatLevel {
-    let Surface { cloud, normals, variance, terms, objects_rect, z_ref, seal_tolerance } = *surface;
+    let Surface { cloud, normals, variance, terms, objects_rect, z_ref, seal_tolerance, variance_half } = *surface;
     let start = Instant::now();
     let focal = cloud.focal();
     let erosion = params.erosion_depth;
@@ -405,7 +409,20 @@ fn flat_level(surface: &Surface, flat: Vec<bool>, level: u8, params: &SuctionPar
     // face 20-30 mm wide (hinge leaves, flat cables), leaving clearing episodes with no grasp on most
     // of a hinge bin. Only specks of noise (under 2 x 2 working pixels) are dropped here; whether
     // the cup fits is the pose check's call.
-    let min_area = 4.0 * params.working_resolution * params.working_resolution;
+    let speck = 4.0 * params.working_resolution * params.working_resolution;
+    let min_area = if level == 0 {
+        // A strict region must also span one variance window. Neighbouring pixels' variances share
+        // most of their window's depths, so a region inside one window's footprint is a single draw
+        // of the noise: where it happened to be low, not the core of a face. Under a noisier sensor
+        // than the threshold was set for (a D435 at 0.8 m: about 2 % of a plane's pixels stay under
+        // it) such specks are all the strict level finds, each sealing and ranked before every
+        // regular region, so that one face became a speck and the bin's floor outranked the box on it
+        // (tests/integration/suction_scenes.rs, `a_40_by_100_mm_box_top`).
+        let window_side = (2 * variance_half + 1) as f64 * pixel_side;
+        speck.max(window_side * window_side)
+    } else {
+        speck
+    };
     let regions = segment::regions(cloud, terms, &mut labels, count, min_area);
     let segmented = Instant::now();
     let hand = ToolEnvelope { seal_tolerance, ..ToolEnvelope::of(params) };

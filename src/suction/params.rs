@@ -73,8 +73,9 @@ pub struct SuctionParams {
     /// candidates. On a hinge opened almost flat, the two leaves and the seam between them are one
     /// region at the regular level, and the centroid grade puts the cup on the seam (where it leaks);
     /// in noisy frames the seam is not flat at the strict level and each leaf is its own region
-    /// (README, "Two flatness levels"). 0 (or any value at or above `variance_threshold`) = one level
-    /// only. Default 0.002.
+    /// (README, "Two flatness levels"). A strict region must span one variance window: smaller ones
+    /// are specks of low noise, and the regular level's region stands for their face. 0 (or any
+    /// value at or above `variance_threshold`) = one level only. Default 0.002.
     pub strict_variance_threshold: f64,
     /// Watershed core distance (m): flat pixels farther than this from any non-flat pixel seed the
     /// regions that are grown back; narrower necks split. Default 0.006.

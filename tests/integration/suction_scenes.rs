@@ -769,10 +769,11 @@ fn a_40_by_100_mm_box_top_under_1_mm_noise_and_5_percent_dropouts_is_one_flat_re
     // has about 2.4 mm at that range), 5 % dropouts and mm quantisation, with the objects given and
     // with no workspace at all (where the floor is one large flat region too). Before the noise
     // floor (suction/noise.rs) 199 of the top's 1577 inner pixels were in any region and no grasp
-    // lay on it. Now, with the defaults, a grasp lies on the top; and at the regular level (the
-    // strict level off: it is not floored, and under this noise it keeps patches of the face) the
-    // top is one region, not shrunk by the noise: as large as without noise, where the plane fits'
-    // windows already keep it 5-10 mm off the edges.
+    // lay on it. Now the top is one region, not shrunk by the noise: as large as without noise,
+    // where the plane fits' windows already keep it 5-10 mm off the edges. With the defaults
+    // (two flatness levels) as at the regular level alone: before strict regions had to span a
+    // variance window, seed 1 found the top as one strict speck of 11 pixels, and without a
+    // workspace 145-165 specks on the floor ranked before the top on the other seeds.
     let k = intrinsics();
     let height = 0.05;
     let camera = Camera::looking_down(k, 0.8 + height);
@@ -785,34 +786,51 @@ fn a_40_by_100_mm_box_top_under_1_mm_noise_and_5_percent_dropouts_is_one_flat_re
         let data = depth.data().iter().map(|&z| !z.is_nan() && z < floor - 0.01).collect();
         Mask::new(depth.width(), depth.height(), data).unwrap()
     };
-    let largest = |counts: &std::collections::BTreeMap<u32, usize>| {
-        counts.iter().filter(|(l, _)| **l != 0).max_by_key(|(_, n)| **n).map(|(l, n)| (*l, *n))
-    };
     let clean = detect(&r.depth, &k, Some(&objects_of(&r.depth)), &one_level).unwrap();
-    let (_, clean_region) = largest(&top_pixels_per_region(&r, &r.depth, &clean)).unwrap();
+    let (_, clean_region) = largest_region(&top_pixels_per_region(&r, &r.depth, &clean)).unwrap();
     for seed in 0..4 {
         let depth = real_sensor(&r.depth, 0.001, 0.05, seed);
         let objects = objects_of(&depth);
         for (what, workspace) in [("objects given", Some(&objects)), ("no workspace", None)] {
-            let det = detect(&depth, &k, workspace, &defaults).unwrap();
-            let on_top = det.grasps.iter().any(|g| r.instance[pixel_index(g, 640)] == 1);
-            assert!(on_top, "seed {seed}, {what}: no grasp on the box top with the defaults: {:?}", det.grasps);
-            let det = detect(&depth, &k, workspace, &one_level).unwrap();
-            let counts = top_pixels_per_region(&r, &depth, &det);
-            let (label, most) = largest(&counts).expect("the top is in some region");
-            // At least 80 % of the region without noise (the noise widens the band along the edges
-            // where the windows see the step): on 2026-12-22 84-95 % over these seeds (958-1072
-            // of 1134 pixels), the noise found as 1.04-1.10 mm against 1.04 (1 mm and the mm
-            // rounding's 0.29).
-            assert!(
-                most as f64 >= 0.8 * clean_region as f64,
-                "seed {seed}, {what}: the top's region holds {most} pixels, {clean_region} without noise: {counts:?}"
-            );
-            let top: usize = counts.values().sum();
-            let others = counts.iter().filter(|(l, _)| **l != 0 && **l != label).map(|(_, n)| n).sum::<usize>();
-            assert!(others * 20 < top, "seed {seed}, {what}: other regions on the top: {counts:?}");
-            let on_region = det.grasps.iter().any(|g| r.instance[pixel_index(g, 640)] == 1 && g.region == label);
-            assert!(on_region, "seed {seed}, {what}: no grasp on the top's region: {:?}", det.grasps);
+            for (levels, params) in [("defaults", &defaults), ("regular level alone", &one_level)] {
+                let det = detect(&depth, &k, workspace, params).unwrap();
+                let what = format!("seed {seed}, {what}, {levels}");
+                one_flat_region_on_the_top(&r, &depth, &det, clean_region, &what);
+                if workspace.is_some() {
+                    let first = det.grasps.first().map(|g| r.instance[pixel_index(g, 640)]);
+                    assert_eq!(first, Some(1), "{what}: the best grasp is not on the top: {:?}", det.grasps);
+                }
+            }
         }
     }
+}
+
+/// Asserts the box top (instance 1) of `r` is one flat region of `det`: at least 80 % of
+/// `clean_region` pixels (the noise widens the band along the edges where the windows see the step:
+/// on 2026-12-22 84-95 % over these seeds, 958-1072 of 1134 pixels, the noise found as 1.04-1.10 mm
+/// against 1.04, i.e. 1 mm and the mm rounding's 0.29), other regions holding under 5 % of the top,
+/// and a grasp on it.
+fn one_flat_region_on_the_top(
+    r: &Rendering,
+    depth: &DepthMap,
+    det: &SuctionDetection,
+    clean_region: usize,
+    what: &str,
+) {
+    let counts = top_pixels_per_region(r, depth, det);
+    let (label, most) = largest_region(&counts).expect("the top is in some region");
+    assert!(
+        most as f64 >= 0.8 * clean_region as f64,
+        "{what}: the top's region holds {most} pixels, {clean_region} without noise: {counts:?}"
+    );
+    let top: usize = counts.values().sum();
+    let others = counts.iter().filter(|(l, _)| **l != 0 && **l != label).map(|(_, n)| n).sum::<usize>();
+    assert!(others * 20 < top, "{what}: other regions on the top: {counts:?}");
+    let on_region = det.grasps.iter().any(|g| r.instance[pixel_index(g, 640)] == 1 && g.region == label);
+    assert!(on_region, "{what}: no grasp on the top's region: {:?}", det.grasps);
+}
+
+/// The label holding the most pixels of `counts` (label 0, no region, aside) and its count.
+fn largest_region(counts: &std::collections::BTreeMap<u32, usize>) -> Option<(u32, usize)> {
+    counts.iter().filter(|(l, _)| **l != 0).max_by_key(|(_, n)| **n).map(|(l, n)| (*l, *n))
 }
