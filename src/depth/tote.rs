@@ -13,12 +13,16 @@
 //!    took: three points sampled close together in the image (a wall is a band in the image, so
 //!    three points drawn from the whole frame would rarely lie on one), the plane through them
 //!    kept only if it is within `max_wall_slope_deg` of perpendicular to the floor (sloped tote
-//!    walls), scored by its inliers, refined by least squares. A candidate is a wall when
-//!    - it is tall: its inliers reach `min_wall_height` above the floor, and at least half the height
-//!      of the first wall (all walls of a tote end at its rim; an object's side face in the pile
-//!      is lower);
-//!    - the reference point lies clearly on one side of it (that side is the inside);
-//!    - it faces another way than every wall found so far (a second plane on the same side, a rail
+//!    walls), scored by its inliers, refined by least squares. A candidate must reach
+//!    `min_wall_height` above the floor and have the reference point clearly on one side of it
+//!    (that side is the inside). Among the candidates a wall is one that
+//!    - ends at the tote's rim: all walls of a tote end there, so the rim height is the candidates'
+//!      support-weighted median height, and a wall's top lies no more than [`RIM_DEPTH`] + the fit
+//!      threshold above it and at least half as high (an object's side face in the pile is lower;
+//!      a surface beyond the tote that reaches above its rim, another tote's side, is no wall of
+//!      it: on the ARC parallel-jaw views without their empty frames such planes, 7-15 cm above the
+//!      rim, were found first beside the tote and its side walls' inner faces stayed in the mask);
+//!    - faces another way than every better supported wall (a second plane on the same side, a rail
 //!      behind the wall or the outer face of the rim, changes nothing).
 //!
 //!    At most four walls; walls outside the view are simply not found and the image border bounds
@@ -347,9 +351,10 @@ pub fn find_tote(depth: &DepthMap, k: &Intrinsics, select: &Mask, params: &ToteF
     let max_tilt = (params.max_wall_slope_deg as f64).to_radians().sin();
     let min_support = MIN_WALL_POINTS.max((MIN_WALL_SHARE * points.len() as f64).ceil() as usize);
     let mut rng = ChaCha8Rng::seed_from_u64(params.seed ^ 0x7074_6f74_6500);
-    let mut walls: Vec<Wall> = Vec::new();
+    // Every tall plane with the reference on one side; the walls are chosen among them below.
+    let mut candidates: Vec<Wall> = Vec::new();
     for _ in 0..MAX_CANDIDATES {
-        if walls.len() == MAX_WALLS || remaining.len() < min_support {
+        if remaining.len() < min_support {
             break;
         }
         let Some(plane) = best_wall_plane(&points, &remaining, &taken, &grid, (gw, gh), nf, max_tilt, params, &mut rng)
@@ -367,7 +372,7 @@ pub fn find_tote(depth: &DepthMap, k: &Intrinsics, select: &Mask, params: &ToteF
         }
         let mut heights: Vec<f64> = inliers.iter().map(|&i| height(&points[i].p)).collect();
         let top = quantile(&mut heights, 0.95);
-        let tall_enough = top >= params.min_wall_height as f64 && walls.first().is_none_or(|w0| top >= 0.5 * w0.height);
+        let tall_enough = top >= params.min_wall_height as f64;
         // Orient toward the reference: that side is the inside.
         let s_ref = signed(&plane, &reference);
         if !tall_enough || s_ref.abs() <= params.margin as f64 + FIT_THRESHOLD {
@@ -376,16 +381,9 @@ pub fn find_tote(depth: &DepthMap, k: &Intrinsics, select: &Mask, params: &ToteF
         let sign = s_ref.signum();
         let normal = Vector3::from(plane.normal) * sign;
         let offset = plane.offset * sign;
-        // The horizontal direction of the inside normal; a wall facing within 45 degrees of one
-        // already found is on the same side of the tote.
-        let horizontal = |n: Vector3<f64>| (n - nf * n.dot(&nf)).normalize();
-        let dir = horizontal(normal);
-        if walls.iter().any(|w| horizontal(Vector3::from(w.normal)).dot(&dir) > std::f64::consts::FRAC_1_SQRT_2) {
-            continue;
-        }
         // The camera (the origin) on the outside: it sees the wall's outer face.
         let seen_from_outside = offset < 0.0;
-        walls.push(Wall {
+        candidates.push(Wall {
             normal: [normal.x, normal.y, normal.z],
             offset,
             height: top,
@@ -393,6 +391,7 @@ pub fn find_tote(depth: &DepthMap, k: &Intrinsics, select: &Mask, params: &ToteF
             seen_from_outside,
         });
     }
+    let mut walls = choose_walls(&candidates, nf);
     // 5. Walls seen from outside move inward past their rims (once all walls are known: the other
     // walls' rims, at the same height, must not count).
     for i in 0..walls.len() {
@@ -409,6 +408,47 @@ pub fn find_tote(depth: &DepthMap, k: &Intrinsics, select: &Mask, params: &ToteF
         )));
     }
     Ok(Tote { floor, walls, margin: params.margin })
+}
+
+/// The tote's walls among the tall `candidates` (found in order of support; `nf` the floor's
+/// normal): all walls of one tote end at its rim, so the rim height is the candidates' height
+/// weighted by their support (the tote's walls hold most of the points above its floor), and a
+/// candidate is a wall when its top lies within [`RIM_DEPTH`] + the fit threshold above the rim and
+/// at least half as high (an object's side face in the pile is lower; a plane beyond the tote that
+/// reaches above its rim, another tote's side or a machine's, is no wall of it). On each side
+/// (inside normals within 45 degrees) the first such candidate, the best supported, is the wall: a
+/// second plane there (a rail behind the wall, the outer face of the rim) changes nothing.
+fn choose_walls(candidates: &[Wall], nf: Vector3<f64>) -> Vec<Wall> {
+    let Some(rim) = weighted_median_height(candidates) else { return Vec::new() };
+    let horizontal = |n: [f64; 3]| {
+        let n = Vector3::from(n);
+        (n - nf * n.dot(&nf)).normalize()
+    };
+    let mut walls: Vec<Wall> = Vec::new();
+    for c in candidates {
+        if walls.len() == MAX_WALLS {
+            break;
+        }
+        let at_rim = c.height <= rim + RIM_DEPTH + FIT_THRESHOLD && c.height >= 0.5 * rim;
+        let dir = horizontal(c.normal);
+        let side_taken = walls.iter().any(|w| horizontal(w.normal).dot(&dir) > std::f64::consts::FRAC_1_SQRT_2);
+        if at_rim && !side_taken {
+            walls.push(*c);
+        }
+    }
+    walls
+}
+
+/// The height that half the candidates' support lies at or below; None without candidates.
+fn weighted_median_height(candidates: &[Wall]) -> Option<f64> {
+    let mut by_height: Vec<(f64, usize)> = candidates.iter().map(|c| (c.height, c.support)).collect();
+    by_height.sort_by(|a, b| a.0.total_cmp(&b.0));
+    let total: usize = by_height.iter().map(|c| c.1).sum();
+    let mut below = 0;
+    by_height.into_iter().find_map(|(h, support)| {
+        below += support;
+        (2 * below >= total).then_some(h)
+    })
 }
 
 /// Where the ray through the middle of `select`'s bounding box meets `floor`, if in front of the

@@ -149,6 +149,31 @@ fn a_sloped_tote_seen_by_a_tilted_camera_is_removed_and_the_boxes_kept() {
 }
 
 #[test]
+fn a_plane_beyond_a_wall_reaching_above_the_rim_does_not_stand_for_that_wall() {
+    // A board 10 cm beyond the +x wall, reaching 20 cm above the tote's rim (another tote, a
+    // machine's side): in view it holds more points than that wall's inner face, so it is the first
+    // plane found on that side. All walls of one tote end at its rim: the board is not one of them,
+    // and the wall's inner face, found next, is. Were the board kept as the wall, the inner face
+    // would lie inside the tote and in the mask (on the ARC parallel-jaw view 0 without its empty
+    // frame, a strip along each side wall).
+    let (env, planes) = sloped_tote(0.2, 0.15, 0.12, 0.01, 15.0);
+    let beyond = 0.2 + 0.12 * 15f32.to_radians().tan() + 0.01 + 0.10;
+    let board = (SharedShape::cuboid(0.01, 0.4, 0.16), Pose::translation(beyond + 0.01, 0.0, 0.16));
+    let scene = with_boxes(env.with(ENV, board.0, board.1));
+    let camera = Camera::looking_down(intrinsics(), 0.8);
+    let ws = Workspace { tote: Some(ToteFinder::default()), ..Default::default() };
+    let r = render(&scene, &camera);
+    let tote = ws.tote(&r.depth, &camera.intrinsics).unwrap().unwrap();
+    eprintln!("{:#?}", tote.walls);
+    let (_, objects, missed) = check_against_truth(&scene, &camera, &ws, 0.01, &planes);
+    assert_eq!(missed, 0, "of {objects}");
+    assert_eq!(tote.walls.len(), 4, "{:?}", tote.walls);
+    for wall in &tote.walls {
+        assert!((wall.height - 0.12).abs() < 0.015, "{wall:?}");
+    }
+}
+
+#[test]
 fn the_empty_bin_frame_is_where_the_tote_is_fitted() {
     // Boxes as tall as the walls would pass for walls in the pile frame; fitted to the empty-bin
     // frame (the background), the tote is the same as without them.
@@ -280,7 +305,7 @@ fn the_real_suction_frame_top5_lie_inside_the_tote() {
     let s = dir.join("suction");
     let (d, bg, k) =
         (s.join("test-image.depth.png"), s.join("test-background.depth.png"), s.join("test-camera-intrinsics.txt"));
-    let grasps = detect_real("suction", &[&d, &bg, &k], &[]);
+    let grasps = detect_real("suction", &d, Some(&bg), &k, &[]);
     eprintln!("suction frame, --bin auto: top 5 {grasps:?}");
     assert_eq!(grasps.len(), 5, "{grasps:?}");
     for g in &grasps {
@@ -297,7 +322,7 @@ fn the_real_parallel_jaw_views_top5_lie_inside_the_tote() {
         let (k, pose) = (p.join(format!("camera-{n}.intrinsics.txt")), p.join(format!("camera-{n}.pose.txt")));
         let pose_flag = ["--camera-pose", pose.to_str().unwrap()];
         for hand in ["two-finger", "suction"] {
-            let grasps = detect_real(hand, &[&f("input"), &f("background"), &k], &pose_flag);
+            let grasps = detect_real(hand, &f("input"), Some(&f("background")), &k, &pose_flag);
             eprintln!("parallel-jaw view {n}, {hand}, --bin auto: top 5 {grasps:?}");
             if hand == "two-finger" {
                 assert!(grasps.len() >= 3, "view {n}: {grasps:?}");
@@ -309,14 +334,72 @@ fn the_real_parallel_jaw_views_top5_lie_inside_the_tote() {
     }
 }
 
-/// `detect --bin auto` on a real frame (depth, background, intrinsics): the grasps' pixels.
-fn detect_real(hand: &str, [depth, background, intrinsics]: &[&Path; 3], flags: &[&str]) -> Vec<(f64, f64)> {
+#[test]
+fn without_their_empty_frames_the_real_parallel_jaw_views_keep_the_side_walls_out() {
+    // Without the empty-bin frame the tote is found in the pile frame alone. On both views the
+    // first planes found beside the tote reach 7-15 cm above its rim (surfaces beyond it); taken for
+    // the side walls, they left each side wall's inner face in the mask: of the mask's pixels, 67 %
+    // (view 0) and 76 % (view 1) were the bin by the empty frame's account, and grasps landed on the
+    // walls. The empty frames are the judges here: they are not given to `detect`.
+    let Some(dir) = arc() else { return };
+    let p = dir.join("parallel-jaw");
+    let opts = grasptune::depth::ReadOptions { depth_scale: 0.0001, ..Default::default() };
+    for n in 0..2 {
+        let f = |name: &str| p.join(format!("{name}-{n}.depth.png"));
+        let (depth, empty) = (
+            grasptune::depth::read_depth(&f("input"), &opts).unwrap(),
+            grasptune::depth::read_depth(&f("background"), &opts).unwrap(),
+        );
+        let k_path = p.join(format!("camera-{n}.intrinsics.txt"));
+        let k = grasptune::depth::read_intrinsics(&k_path, Some((depth.width(), depth.height()))).unwrap();
+        // The bin by the empty frame: a reading there, and the pile frame no nearer than 2 cm.
+        let is_bin = |u: usize, v: usize| {
+            let b = empty.at(u, v);
+            !b.is_nan() && depth.at(u, v) > b - 0.02
+        };
+        let ws = Workspace { tote: Some(ToteFinder::default()), ..Default::default() };
+        let mask = ws.object_mask(&depth, &k).unwrap();
+        let bin_kept = (0..k.height)
+            .flat_map(|v| (0..k.width).map(move |u| (u, v)))
+            .filter(|&(u, v)| mask.at(u, v) && is_bin(u, v))
+            .count();
+        // On 2026-12-24 (the change that chose walls by the rim height): 30 % and 20 %, mostly object edges mixed with the
+        // floor behind them and where the tote moved between the two frames.
+        let share = bin_kept as f64 / mask.count() as f64;
+        assert!(share < 0.4, "view {n}: {:.0} % of the mask is the bin", 100.0 * share);
+        let pose = p.join(format!("camera-{n}.pose.txt"));
+        let flags = ["--camera-pose", pose.to_str().unwrap()];
+        let grasps = detect_real("two-finger", &f("input"), None, &k_path, &flags);
+        assert!(grasps.len() >= 3, "view {n}: {grasps:?}");
+        // A two-finger grasp's centre may fall in a gap of its object: some pixel within 3 px of it
+        // must be off the bin.
+        let on_an_object = |(u, v): (f64, f64)| {
+            let (u, v) = (u.round() as i64, v.round() as i64);
+            (-3..=3).flat_map(|dv| (-3..=3).map(move |du| (u + du, v + dv))).any(|(u, v)| {
+                u >= 0 && v >= 0 && (u as usize) < k.width && (v as usize) < k.height && !is_bin(u as usize, v as usize)
+            })
+        };
+        for &g in &grasps {
+            assert!(on_an_object(g), "view {n}: {g:?} is on the bin: {grasps:?}");
+        }
+    }
+}
+
+/// `detect --bin auto` on a real frame (depth, background if any, intrinsics): the grasps' pixels.
+fn detect_real(
+    hand: &str,
+    depth: &Path,
+    background: Option<&Path>,
+    intrinsics: &Path,
+    flags: &[&str],
+) -> Vec<(f64, f64)> {
+    let background: Vec<&std::ffi::OsStr> =
+        background.map(|b| vec!["--background".as_ref(), b.as_os_str()]).unwrap_or_default();
     let out = Command::new(env!("CARGO_BIN_EXE_grasptune"))
         .args(["detect", "--hand", hand, "--depth-scale", "0.0001", "--top", "5", "--bin", "auto"])
         .arg("--depth")
         .arg(depth)
-        .arg("--background")
-        .arg(background)
+        .args(background)
         .arg("--intrinsics")
         .arg(intrinsics)
         .args(flags)
