@@ -548,6 +548,39 @@ fn rim_width(points: &[Lifted], wall: &Wall, others: &[Wall], floor: &Plane) -> 
 mod tests {
     use super::*;
 
+    /// A candidate wall facing `normal` (inside), its top `height` above the floor, `support` points.
+    fn candidate(normal: [f64; 3], height: f64, support: usize) -> Wall {
+        Wall { normal, offset: 0.5, height, support, seen_from_outside: false }
+    }
+
+    #[test]
+    fn the_rim_is_the_height_half_the_candidates_support_lies_at_or_below() {
+        assert_eq!(weighted_median_height(&[]), None);
+        let c = |h, s| candidate([1.0, 0.0, 0.0], h, s);
+        assert_eq!(weighted_median_height(&[c(0.3, 10)]), Some(0.3));
+        // Support 10 at 0.1, 30 at 0.2, 5 at 0.5: half of 45 is reached at 0.2.
+        assert_eq!(weighted_median_height(&[c(0.5, 5), c(0.1, 10), c(0.2, 30)]), Some(0.2));
+        // Exactly half below: the lower height.
+        assert_eq!(weighted_median_height(&[c(0.2, 10), c(0.1, 10)]), Some(0.1));
+    }
+
+    #[test]
+    fn walls_end_at_the_rim_one_a_side_best_supported_first() {
+        // Floor normal +z; inside normals along x and y. The rim: 0.15 (most support).
+        let nf = Vector3::new(0.0, 0.0, 1.0);
+        let candidates = [
+            candidate([-1.0, 0.0, 0.0], 0.30, 900), // beyond the +x wall, reaching 15 cm above the rim
+            candidate([-1.0, 0.0, 0.0], 0.15, 800), // the +x wall
+            candidate([1.0, 0.0, 0.0], 0.14, 700),  // the -x wall
+            candidate([0.0, 1.0, 0.0], 0.05, 600),  // an object's side: lower than half the rim
+            candidate([0.0, -1.0, 0.0], 0.18, 500), // the +y wall, its lip 3 cm above the rim
+            candidate([-0.9, 0.1, 0.0], 0.15, 400), // a second plane on the +x side
+        ];
+        let walls = choose_walls(&candidates, nf);
+        let chosen: Vec<(f64, usize)> = walls.iter().map(|w| (w.height, w.support)).collect();
+        assert_eq!(chosen, [(0.15, 800), (0.14, 700), (0.18, 500)]);
+    }
+
     /// A camera looking down +z at a floor z = 1 and a wall x = 0.2 standing 0.3 m up from it
     /// (z from 0.7 to 1), rendered in closed form: a ray of slope rx = x/z meets the wall at
     /// z = 0.2 / rx when that lies in [0.7, 1], else the floor (the floor beyond the wall, as a table
