@@ -184,7 +184,7 @@ impl Workspace {
         if let (Some(t), Some(bg)) = (&self.tote, &self.background) {
             self.validate(bg.width(), bg.height())?;
             k.check_size(bg.width(), bg.height())?;
-            let tote = find_tote(bg, k, &self.spatial_selection(bg), t)?;
+            let tote = self.empty_bin_tote(bg, k, t)?;
             self.background_tote = Some((*k, tote));
         }
         Ok(self)
@@ -209,11 +209,16 @@ impl Workspace {
         let empty_bin = match &self.background_tote {
             Some((for_k, tote)) if for_k == k => tote,
             _ => {
-                found = find_tote(bg, k, &self.spatial_selection(bg), t)?;
+                found = self.empty_bin_tote(bg, k, t)?;
                 &found
             }
         };
         Ok(Some(empty_bin.refined_to(depth, k, &self.spatial_selection(depth), t)))
+    }
+
+    /// The tote found in the background frame `bg` (the empty bin), within the ROI and mask.
+    fn empty_bin_tote(&self, bg: &DepthMap, k: &Intrinsics, finder: &ToteFinder) -> Result<Tote> {
+        find_tote(bg, k, &self.spatial_selection(bg), finder)
     }
 
     /// The object mask of `depth` (see the module docs for the criteria). `k` must be the

@@ -162,11 +162,10 @@ fn a_plane_beyond_a_wall_reaching_above_the_rim_does_not_stand_for_that_wall() {
     let scene = with_boxes(env.with(ENV, board.0, board.1));
     let camera = Camera::looking_down(intrinsics(), 0.8);
     let ws = Workspace { tote: Some(ToteFinder::default()), ..Default::default() };
-    let r = render(&scene, &camera);
-    let tote = ws.tote(&r.depth, &camera.intrinsics).unwrap().unwrap();
-    eprintln!("{:#?}", tote.walls);
     let (_, objects, missed) = check_against_truth(&scene, &camera, &ws, 0.01, &planes);
     assert_eq!(missed, 0, "of {objects}");
+    let r = render(&scene, &camera);
+    let tote = ws.tote(&r.depth, &camera.intrinsics).unwrap().unwrap();
     assert_eq!(tote.walls.len(), 4, "{:?}", tote.walls);
     for wall in &tote.walls {
         assert!((wall.height - 0.12).abs() < 0.015, "{wall:?}");
